@@ -1,0 +1,254 @@
+r"""DDPG, PER-DDPG, TD3 and DNPER-DDPG, composed of the same pieces.
+
+The four algorithms differ only in a handful of choices, so each is an :class:`AlgoSpec`, and one
+:class:`Agent` performs the update for all of them:
+
+==========  =======  ====================  ======================  ===============  =====  ==============
+algorithm   critics  target                replay, priority        actor maximises  delay  target noise
+==========  =======  ====================  ======================  ===============  =====  ==============
+ddpg        1        eq. 3                 uniform                 :math:`Q`        1      none
+per-ddpg    1        eq. 3                 rank-based, |TD error|  :math:`Q`        1      none
+td3         2        min of twin targets   uniform                 :math:`Q_1`      2      clipped, shared
+dnper       2        eq. 8, 9, 11          rank-based, eq. 14      min(Q1, Q2)      1      eq. 8-9, independent
+==========  =======  ====================  ======================  ===============  =====  ==============
+
+One call of :meth:`Agent.update` is one pass of the inner loop of the paper's Table I: sample a
+minibatch by priority (eq. 12) with IS weights (eq. 13); compute the targets (eq. 8, 9, 11); the
+TD errors (eq. 10) and new priorities (eq. 14), and write them back; minimise the critic loss
+(eq. 2); follow the policy gradient (eq. 4); soft-update the targets (eq. 5-6).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+import torch
+
+from .config import Config
+from .errors import NumericalError
+from .losses import actor_loss, critic_loss
+from .networks import Actor, Critics
+from .priority import dnper_priority, td_priority
+from .replay import RankBasedReplay, UniformReplay
+from .targets import clipped_target, soft_update, target_actions, td_error, td_target
+
+
+@dataclass(frozen=True)
+class AlgoSpec:
+    """The choices that make an algorithm out of the shared pieces."""
+
+    name: str
+    n_critics: int  # 1 or 2
+    replay: str  # "uniform" or "rank"
+    priority: str | None  # None (uniform), "td" (|delta| + eps) or "dnper" (eq. 14)
+    actor_objective: str  # "q1" or "min"
+    policy_delay: int  # critic updates per actor (and target) update
+    target_noise: bool  # target-policy noise N_t of eq. 7-9
+    independent_target_noise: bool  # a separate draw per critic (eq. 8-9) or one shared (TD3)
+
+
+ALGORITHMS: dict[str, AlgoSpec] = {
+    "ddpg": AlgoSpec("ddpg", 1, "uniform", None, "q1", 1, False, False),
+    "per-ddpg": AlgoSpec("per-ddpg", 1, "rank", "td", "q1", 1, False, False),
+    "td3": AlgoSpec("td3", 2, "uniform", None, "q1", 2, True, False),
+    "dnper": AlgoSpec("dnper", 2, "rank", "dnper", "min", 1, True, True),
+}
+
+
+def resolve_spec(config: Config) -> AlgoSpec:
+    """The config's algorithm with its overrides (``replay``, ``priority``, ...) applied."""
+    spec = ALGORITHMS[config.algo]
+    changes: dict[str, Any] = {}
+    if config.replay is not None:
+        changes["replay"] = config.replay
+        if config.replay == "uniform":
+            changes["priority"] = None
+        elif spec.priority is None:
+            changes["priority"] = "dnper" if spec.n_critics == 2 else "td"
+    if config.priority is not None:
+        changes["priority"] = config.priority
+    if config.actor_objective is not None:
+        changes["actor_objective"] = config.actor_objective
+    if config.policy_delay is not None:
+        changes["policy_delay"] = config.policy_delay
+    spec = replace(spec, **changes)
+    if spec.priority is not None and spec.replay == "uniform":
+        spec = replace(spec, replay="rank")
+    return spec
+
+
+def make_replay(spec: AlgoSpec, config: Config, obs_dim: int, act_dim: int) -> UniformReplay:
+    """The replay buffer an algorithm uses, seeded from the run's seed."""
+    seed = config.seed + 1
+    if spec.replay == "rank":
+        return RankBasedReplay(
+            config.buffer_size, obs_dim, act_dim, alpha=config.alpha,
+            refresh_every=config.sampler_refresh, seed=seed,
+        )
+    return UniformReplay(config.buffer_size, obs_dim, act_dim, seed=seed)
+
+
+class Agent:
+    r"""An actor, its critics, their target networks and optimisers, and the update rule.
+
+    Args:
+        spec: which algorithm (see :data:`ALGORITHMS`).
+        config: the run's settings (learning rates, :math:`\gamma`, :math:`\tau`, noises, ...).
+        obs_dim: observation size.
+        action_low, action_high: per-dimension action bounds, shape ``(act_dim,)``.
+    """
+
+    def __init__(
+        self,
+        spec: AlgoSpec,
+        config: Config,
+        obs_dim: int,
+        action_low: np.ndarray,
+        action_high: np.ndarray,
+    ) -> None:
+        self.spec = spec
+        self.config = config
+        torch.manual_seed(config.seed)  # network initialisation
+        self.actor = Actor(obs_dim, action_low, action_high, config.hidden_sizes)
+        self.critics = Critics(obs_dim, self.actor.act_dim, spec.n_critics, config.hidden_sizes)
+        self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
+        self.critics_target = copy.deepcopy(self.critics).requires_grad_(False)
+        self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=config.actor_lr, fused=True)
+        self.critic_optimizer = torch.optim.Adam(self.critics.parameters(), lr=config.critic_lr, fused=True)
+        self._actor_params = list(self.actor.parameters())
+        self.generator = torch.Generator().manual_seed(config.seed + 2)  # target-policy noise
+        self.n_updates = 0
+        self.priority_fn: Callable[[torch.Tensor, torch.Tensor], torch.Tensor] | None = {
+            None: None,
+            "td": lambda delta, reward: td_priority(delta, config.priority_eps),
+            "dnper": lambda delta, reward: dnper_priority(delta, reward, config.priority_eps),
+        }[spec.priority]
+
+    # -- acting -----------------------------------------------------------------------------
+    def act(self, obs: np.ndarray, noise: np.ndarray | None = None) -> np.ndarray:
+        r"""Eq. (1): :math:`a_t = \mu(s_t) + \mathcal{N}_t`, clipped to the bounds.
+
+        ``noise`` is in the normalised space (units of the action half-range); ``None`` gives the
+        deterministic policy used for evaluation.
+        """
+        with torch.inference_mode():
+            action = self.actor(torch.as_tensor(obs, dtype=torch.float32).unsqueeze(0))[0]
+            if noise is not None:
+                scale, bias = self.actor.action_scale, self.actor.action_bias
+                action = action + scale * torch.as_tensor(noise, dtype=torch.float32)
+                action = torch.clamp(action, bias - scale, bias + scale)
+        return action.numpy()
+
+    # -- learning ---------------------------------------------------------------------------
+    def update(self, buffer: UniformReplay, beta: float = 1.0, trace: bool = False) -> dict[str, Any]:
+        r"""One update of Table I's inner loop. Returns scalar metrics, plus every intermediate
+        of this update (``"trace"``) if ``trace`` is true.
+        """
+        spec, cfg = self.spec, self.config
+        batch = buffer.sample(cfg.batch_size, beta)  # eq. (12), (13)
+        with torch.no_grad():
+            a_next = target_actions(  # mu'(s') + N_t1, N_t2
+                self.actor_target, batch.next_obs, spec.n_critics,
+                cfg.target_noise if spec.target_noise else 0.0, cfg.target_noise_clip,
+                spec.independent_target_noise, self.generator,
+            )
+            q_next = self.critics_target(batch.next_obs, a_next)  # Q'_i(s', a'_i), (K, B)
+            y_i = td_target(batch.reward, q_next, batch.terminated, cfg.gamma)  # eq. (3) / (8)-(9)
+            y = clipped_target(y_i)  # eq. (11)
+
+        q = self.critics(batch.obs, batch.action)  # Q_i(s, a), (K, B)
+        loss_q = critic_loss(q, y, batch.weights)  # eq. (2), IS-weighted
+        critic_loss_value = loss_q.item()
+        if not math.isfinite(critic_loss_value):  # checked before the step: weights stay finite
+            raise NumericalError(f"critic loss became {critic_loss_value} at update {self.n_updates + 1}")
+        self.critic_optimizer.zero_grad(set_to_none=True)
+        loss_q.backward()
+        self.critic_optimizer.step()
+
+        priority = None
+        if self.priority_fn is not None:
+            with torch.no_grad():
+                delta = td_error(y_i, q.detach())  # eq. (10)
+                priority = self.priority_fn(delta, batch.reward)  # eq. (14) or |delta| + eps
+            try:
+                buffer.update_priorities(batch.indices, priority.numpy())
+            except FloatingPointError:
+                raise NumericalError(f"priority became NaN or infinite at update {self.n_updates + 1}") from None
+
+        self.n_updates += 1
+        loss_pi = None
+        if self.n_updates % spec.policy_delay == 0:
+            q_pi = self.critics(batch.obs, self.actor(batch.obs))  # Q_i(s, mu(s))
+            loss_pi = actor_loss(q_pi, spec.actor_objective)  # eq. (4)
+            self.actor_optimizer.zero_grad(set_to_none=True)
+            loss_pi.backward(inputs=self._actor_params)  # chain rule of eq. (4); critics untouched
+            self.actor_optimizer.step()
+            soft_update(self.actor_target, self.actor, cfg.tau)  # eq. (6)
+            soft_update(self.critics_target, self.critics, cfg.tau)  # eq. (5)
+
+        out: dict[str, Any] = {"critic_loss": critic_loss_value, "q_mean": q.detach().mean(dim=1)}
+        if loss_pi is not None:
+            out["actor_loss"] = loss_pi.item()
+        if trace:
+            out["trace"] = self._trace(batch, beta, y_i, y, q.detach(), priority, out)
+        return out
+
+    def _trace(self, batch, beta, y_i, y, q, priority, losses) -> dict[str, Any]:
+        """Every named intermediate of one update, as numpy arrays (``None`` where not used)."""
+        two = self.spec.n_critics == 2
+        delta = td_error(y_i, q)
+        return {
+            "update": self.n_updates,
+            "algo": self.spec.name,
+            "beta": beta,
+            "indices": batch.indices.copy(),
+            "ranks": None if batch.ranks is None else batch.ranks.copy(),
+            "probabilities": None if batch.probabilities is None else batch.probabilities.copy(),
+            "weights": None if batch.weights is None else batch.weights.numpy().copy(),
+            "reward": batch.reward.numpy().copy(),
+            "terminated": batch.terminated.numpy().copy(),
+            "y1": y_i[0].numpy().copy(),
+            "y2": y_i[1].numpy().copy() if two else None,
+            "y": y.numpy().copy(),
+            "q1": q[0].numpy().copy(),
+            "q2": q[1].numpy().copy() if two else None,
+            "delta": delta.numpy().copy(),
+            "priority": None if priority is None else priority.numpy().copy(),
+            "critic_loss": losses["critic_loss"],
+            "actor_loss": losses.get("actor_loss"),
+        }
+
+    @torch.no_grad()
+    def q_values(self, obs: np.ndarray, action: np.ndarray) -> np.ndarray:
+        """:math:`Q_i(s, a)` of every critic for arrays of states and actions, shape ``(K, N)``."""
+        return self.critics(
+            torch.as_tensor(obs, dtype=torch.float32), torch.as_tensor(action, dtype=torch.float32)
+        ).numpy()
+
+    # -- checkpointing ------------------------------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "actor": self.actor.state_dict(),
+            "critics": self.critics.state_dict(),
+            "actor_target": self.actor_target.state_dict(),
+            "critics_target": self.critics_target.state_dict(),
+            "actor_optimizer": self.actor_optimizer.state_dict(),
+            "critic_optimizer": self.critic_optimizer.state_dict(),
+            "generator": self.generator.get_state(),
+            "n_updates": self.n_updates,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.actor.load_state_dict(state["actor"])
+        self.critics.load_state_dict(state["critics"])
+        self.actor_target.load_state_dict(state["actor_target"])
+        self.critics_target.load_state_dict(state["critics_target"])
+        self.actor_optimizer.load_state_dict(state["actor_optimizer"])
+        self.critic_optimizer.load_state_dict(state["critic_optimizer"])
+        self.generator.set_state(state["generator"])
+        self.n_updates = int(state["n_updates"])

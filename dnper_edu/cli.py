@@ -1,0 +1,175 @@
+r"""``dnper-edu``: train, evaluate, plot (and, with the reproduction tools, compare and report).
+
+A thin layer over the Python API: it turns options into a :class:`~dnper_edu.config.Config`,
+runs the :class:`~dnper_edu.training.Trainer` with a rich progress bar, and turns every user
+error into one line on stderr and a non-zero exit (``--debug`` shows the traceback instead).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from .config import Config, setting_help
+from .errors import ConfigError, DnperError
+
+PROG = "dnper-edu"
+
+#: option names that differ from the config field name
+ALIASES = {"env_id": "env"}
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line (plus a pointer to --help) and exit status 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def add_config_options(parser: argparse.ArgumentParser) -> None:
+    """One option per config field (``--buffer-size``, ``--env``, ...), all optional."""
+    group = parser.add_argument_group("settings (see docs: every default and why)")
+    for f in dataclasses.fields(Config):
+        flag = "--" + ALIASES.get(f.name, f.name).replace("_", "-")
+        group.add_argument(flag, dest=f.name, default=None, metavar=f.name.upper(), help=setting_help(f.name))
+    parser.add_argument("--config", type=Path, default=None, help="a JSON file of settings (options override it)")
+
+
+def config_from_args(args: argparse.Namespace, base: dict[str, Any] | None = None) -> Config:
+    """Settings from --config, then from the options; every value is checked by :class:`Config`."""
+    values: dict[str, Any] = dict(base or {})
+    if getattr(args, "config", None) is not None:
+        values.update(Config.load(args.config).to_dict())
+    for f in dataclasses.fields(Config):
+        raw = getattr(args, f.name, None)
+        if raw is not None:
+            values[f.name] = parse_setting(f, raw)
+    return Config.from_dict(values)
+
+
+def parse_setting(f: dataclasses.Field, raw: str) -> Any:
+    """Turn an option's text into the field's type; a bad text names the option."""
+    t = str(f.type)
+    option = "--" + ALIASES.get(f.name, f.name).replace("_", "-")
+    if "None" in t and raw.lower() == "none":
+        return None
+    try:
+        if t.startswith("int"):
+            return int(raw)
+        if t.startswith("float"):
+            return float(raw)
+    except ValueError:
+        kind = "an integer" if t.startswith("int") else "a number"
+        raise ConfigError(f"{option} must be {kind}, got {raw!r}") from None
+    return raw
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = OneLineParser(prog=PROG, description="Train and study DNPER-DDPG, DDPG, PER-DDPG and TD3.")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks instead of one-line errors")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
+
+    p = sub.add_parser("train", help="train one agent; writes a run folder")
+    add_config_options(p)
+    p.add_argument("--out", type=Path, default=None, help="run folder (default: runs/ALGO-ENV-sSEED-TIME)")
+    p.add_argument("--resume", type=Path, default=None, metavar="RUN_DIR", help="continue a run from its checkpoint")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
+
+    p = sub.add_parser("eval", help="evaluate a run's checkpoint without exploration noise")
+    p.add_argument("run_dir", type=Path)
+    p.add_argument("--episodes", type=int, default=10)
+    p.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
+
+    p = sub.add_parser("plot", help="write a PNG of a run's learning curve")
+    p.add_argument("run_dir", type=Path)
+    p.add_argument("--out", type=Path, default=None, help="PNG path (default: RUN_DIR/learning_curve.png)")
+    p.add_argument("--window", type=int, default=10, help="moving-average window in episodes")
+    p.add_argument("--debug", action="store_true", help=argparse.SUPPRESS)
+    return parser
+
+
+def default_run_dir(config: Config) -> Path:
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    return Path("runs") / f"{config.algo}-{config.env_id}-s{config.seed}-{stamp}"
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from .progress import TrainingProgress
+    from .training import Trainer
+
+    if args.resume is not None:
+        overrides = {f.name for f in dataclasses.fields(Config) if getattr(args, f.name) is not None}
+        if overrides - {"total_steps"}:
+            raise ConfigError(
+                f"--resume continues a run with its own settings; only --total-steps may change "
+                f"(got --{sorted(overrides - {'total_steps'})[0].replace('_', '-')})"
+            )
+        total = int(args.total_steps) if args.total_steps is not None else None
+        progress = TrainingProgress(disable=args.quiet)
+        trainer = Trainer.resume(args.resume, observers=[progress], total_steps=total)
+        run_dir = args.resume
+    else:
+        config = config_from_args(args)
+        run_dir = args.out or default_run_dir(config)
+        progress = TrainingProgress(disable=args.quiet)
+        trainer = Trainer(config, run_dir, observers=[progress])
+    with progress.attach(trainer):
+        result = trainer.run()
+    final = result.final_eval
+    if final is not None:
+        print(f"final evaluation ({trainer.config.eval_episodes} episodes, no noise): "
+              f"{final.mean_return:.1f} +- {final.std_return:.1f}")
+    print(f"run folder: {run_dir}   (plot it: {PROG} plot {run_dir})")
+    return 0
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    from .evaluation import evaluate, load_agent
+
+    if args.episodes <= 0:
+        raise ConfigError(f"--episodes must be a positive integer, got {args.episodes}")
+    agent, config, env = load_agent(args.run_dir)
+    returns = evaluate(agent, env, args.episodes, config.seed)
+    print(f"{config.algo} on {config.env_id}, {args.episodes} episodes without noise: "
+          f"mean {returns.mean():.1f}, std {returns.std():.1f}")
+    return 0
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from .plots import learning_curve
+    from .runs import read_run
+
+    run = read_run(args.run_dir)
+    out = args.out or Path(args.run_dir) / "learning_curve.png"
+    fig = learning_curve(run, window=args.window)
+    fig.savefig(out, dpi=120)
+    print(f"wrote {out}")
+    return 0
+
+
+COMMANDS = {"train": cmd_train, "eval": cmd_eval, "plot": cmd_plot}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return COMMANDS[args.command](args)
+    except DnperError as err:
+        if args.debug:
+            raise
+        print(f"{PROG} {args.command}: error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

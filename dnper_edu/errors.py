@@ -1,0 +1,29 @@
+r"""User-facing errors.
+
+Every mistake a user can make (a bad setting, an environment we cannot train on, a broken
+checkpoint) raises a :class:`DnperError` subclass whose message is one line naming the setting
+and what is allowed. The CLI and the terminal app print that line and exit non-zero; they only
+show a traceback with ``--debug``.
+"""
+
+from __future__ import annotations
+
+
+class DnperError(Exception):
+    """Base class of every error caused by user input rather than by a bug."""
+
+
+class ConfigError(DnperError, ValueError):
+    """A configuration value is missing, of the wrong type, or out of range."""
+
+
+class EnvironmentSpecError(DnperError):
+    """The environment cannot be created or is not a continuous-control task."""
+
+
+class CheckpointError(DnperError):
+    """A checkpoint or run folder is missing, corrupt, or belongs to another run."""
+
+
+class NumericalError(DnperError):
+    """Training produced a NaN or infinite value; the message names the step and quantity."""

@@ -1,0 +1,129 @@
+r"""The function approximators: the actor :math:`\mu(s \mid \theta^\mu)` and the critics
+:math:`Q_i(s, a \mid \theta^{Q_i})`.
+
+* :class:`Actor` maps a state to an action inside the environment's box, **per dimension**:
+  :math:`\mu(s) = c + h \odot \tanh(f_\theta(s))` with centre :math:`c = (high + low)/2` and
+  half-range :math:`h = (high - low)/2` taken separately for every action dimension.
+* :class:`Critics` holds :math:`K` critics (``K = 1`` for DDPG and PER-DDPG, ``K = 2`` for the
+  twin critics of TD3 and DNPER-DDPG, Section III.A). They are independent networks with their
+  own initial weights, stored as stacked weight tensors so that all :math:`K` are evaluated by
+  one batched matrix product: one module, one optimiser, one soft update.
+
+Shapes: states ``(B, obs_dim)``, actions ``(B, act_dim)``; critics return ``(K, B)``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+from torch import nn
+
+
+def mlp(sizes: Sequence[int]) -> nn.Sequential:
+    """A ReLU multilayer perceptron with the given layer widths (no activation after the last)."""
+    layers: list[nn.Module] = []
+    for i, (n_in, n_out) in enumerate(zip(sizes[:-1], sizes[1:])):
+        layers.append(nn.Linear(n_in, n_out))
+        if i < len(sizes) - 2:
+            layers.append(nn.ReLU())
+    return nn.Sequential(*layers)
+
+
+class Actor(nn.Module):
+    r"""Deterministic policy :math:`\mu(s \mid \theta^\mu)` with tanh output scaled per dimension.
+
+    Args:
+        obs_dim: size of the flat observation.
+        action_low: lower bound of each action dimension, shape ``(act_dim,)``.
+        action_high: upper bound of each action dimension, shape ``(act_dim,)``.
+        hidden_sizes: widths of the hidden layers.
+    """
+
+    def __init__(
+        self,
+        obs_dim: int,
+        action_low: np.ndarray,
+        action_high: np.ndarray,
+        hidden_sizes: Sequence[int] = (256, 256),
+    ) -> None:
+        super().__init__()
+        low = torch.as_tensor(np.asarray(action_low, dtype=np.float32))
+        high = torch.as_tensor(np.asarray(action_high, dtype=np.float32))
+        assert low.ndim == 1 and low.shape == high.shape, "action bounds must be (act_dim,)"
+        self.act_dim = int(low.shape[0])
+        self.net = mlp([obs_dim, *hidden_sizes, self.act_dim])
+        self.register_buffer("action_scale", (high - low) / 2.0)
+        self.register_buffer("action_bias", (high + low) / 2.0)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        r""":math:`\mu(s) = c + h \odot \tanh(f_\theta(s))`, shape ``(B, act_dim)``."""
+        return self.action_bias + self.action_scale * torch.tanh(self.net(obs))
+
+
+class EnsembleLinear(nn.Module):
+    r"""``K`` independent linear layers applied at once: :math:`x_k W_k + b_k` for every member.
+
+    Input ``(K, B, n_in)``, output ``(K, B, n_out)``. Each member is initialised like
+    :class:`torch.nn.Linear` (uniform in :math:`\pm 1/\sqrt{n_{in}}`), independently.
+    """
+
+    def __init__(self, k: int, n_in: int, n_out: int) -> None:
+        super().__init__()
+        bound = 1.0 / math.sqrt(n_in)
+        self.weight = nn.Parameter(torch.empty(k, n_in, n_out).uniform_(-bound, bound))
+        self.bias = nn.Parameter(torch.empty(k, 1, n_out).uniform_(-bound, bound))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.baddbmm(self.bias, x, self.weight)
+
+
+class Critics(nn.Module):
+    r""":math:`K` action-value networks :math:`Q_1, \dots, Q_K`, evaluated together.
+
+    Args:
+        obs_dim: size of the flat observation.
+        act_dim: number of action dimensions.
+        n_critics: :math:`K` (1 for DDPG / PER-DDPG, 2 for TD3 / DNPER-DDPG).
+        hidden_sizes: widths of the hidden layers of every critic.
+    """
+
+    def __init__(
+        self, obs_dim: int, act_dim: int, n_critics: int = 2, hidden_sizes: Sequence[int] = (256, 256)
+    ) -> None:
+        super().__init__()
+        self.n_critics = int(n_critics)
+        self.obs_dim = int(obs_dim)
+        self.act_dim = int(act_dim)
+        sizes = [obs_dim + act_dim, *hidden_sizes, 1]
+        self.layers = nn.ModuleList(
+            EnsembleLinear(self.n_critics, n_in, n_out) for n_in, n_out in zip(sizes[:-1], sizes[1:])
+        )
+
+    def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        r"""All :math:`Q_i(s, a)` at once.
+
+        Args:
+            obs: states, ``(B, obs_dim)``.
+            action: one action per state ``(B, act_dim)`` shared by all critics, or one per
+                critic ``(K, B, act_dim)`` (the target actions of eq. 8-9 carry a different noise
+                for each critic).
+
+        Returns:
+            ``(K, B)``: row ``i`` is :math:`Q_{i+1}(s, a)`.
+        """
+        k, batch = self.n_critics, obs.shape[0]
+        assert obs.shape == (batch, self.obs_dim), f"obs must be (B, {self.obs_dim}), got {tuple(obs.shape)}"
+        if action.ndim == 2:
+            assert action.shape == (batch, self.act_dim), f"action must be (B, {self.act_dim})"
+            x = torch.cat([obs, action], dim=-1).expand(k, batch, -1)
+        else:
+            assert action.shape == (k, batch, self.act_dim), f"action must be ({k}, B, {self.act_dim})"
+            x = torch.cat([obs.expand(k, batch, -1), action], dim=-1)
+        for i, layer in enumerate(self.layers):
+            x = layer(x)
+            if i < len(self.layers) - 1:
+                x = torch.relu(x)
+        return x.squeeze(-1)

@@ -1,0 +1,318 @@
+r"""Experience replay: uniform (DDPG, TD3) and rank-based prioritized (PER-DDPG, DNPER-DDPG).
+
+Rank-based prioritized replay (Schaul et al., 2016, Section 3.3), as DNPER-DDPG uses it:
+
+* every stored transition :math:`j` has a priority :math:`p_j` (eq. 14, or :math:`|\delta_j|`);
+  :math:`\mathrm{rank}(j) = 1` for the highest priority. Only the *order* matters, so priorities
+  may be negative (eq. 14 adds the raw reward).
+* eq. (12), :func:`rank_probabilities`: with :math:`D_j = 1/\mathrm{rank}(j)`,
+
+  .. math::
+      P(j) = \frac{D_j^\alpha}{\sum_k D_k^\alpha}
+
+  (the paper prints :math:`D_j` without the exponent in the numerator; then :math:`P` would not
+  sum to one. This is Schaul et al.'s form.)
+* stratified sampling: the cumulative distribution over ranks is cut into ``batch_size`` segments
+  of equal probability and one rank is drawn in each (inverse CDF of a stratified uniform).
+* eq. (13), :func:`importance_weights`: :math:`W_j = (S \cdot P(j))^{-\beta}`, divided by the
+  largest weight of the minibatch so that :math:`W_j \in (0, 1]` (as Schaul et al. do; the paper
+  leaves it unnormalised). :math:`S` is the number of stored transitions. :math:`\beta` is
+  annealed from :math:`\beta_0` to 1 over training (:func:`beta_by_step`).
+* a new transition gets the current maximum priority, and ties rank the newest first, so every
+  transition is ranked first when it arrives and is soon replayed at least once.
+* when the buffer is full the oldest transition is overwritten (a ring).
+
+The normaliser :math:`\sum_{k=1}^{S} k^{-\alpha}` is a prefix sum, computed once for the
+capacity, so the distribution is exact for every fill level :math:`S`.
+
+``refresh_every`` (:math:`K`) chooses how often the order over ranks is recomputed. ``K = 1``
+sorts before every batch: the exact sampler. ``K > 1`` keeps the order of the last sort for
+up to :math:`K` batches (Schaul et al. re-sort only now and then too); transitions added since then
+are placed first, newest first, and priority updates take effect at the next sort. The order a
+batch is drawn from is therefore never more than :math:`K` batches old.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import torch
+
+
+class Batch(NamedTuple):
+    """A minibatch: tensors for the update, plus where each sample came from.
+
+    ``weights``, ``ranks`` and ``probabilities`` are ``None`` for uniform replay.
+    """
+
+    obs: torch.Tensor  # (B, obs_dim)
+    action: torch.Tensor  # (B, act_dim)
+    reward: torch.Tensor  # (B,)
+    next_obs: torch.Tensor  # (B, obs_dim)
+    terminated: torch.Tensor  # (B,)
+    indices: np.ndarray  # (B,) buffer slots
+    weights: torch.Tensor | None = None  # (B,) W_j of eq. 13
+    ranks: np.ndarray | None = None  # (B,) rank(j), 1 = highest priority
+    probabilities: np.ndarray | None = None  # (B,) P(j) of eq. 12
+
+
+def rank_probabilities(n: int, alpha: float) -> np.ndarray:
+    r"""Eq. (12): the probability of drawing the transition of each rank, for :math:`n` stored.
+
+    .. math::
+        P(\mathrm{rank}\ k) = \frac{k^{-\alpha}}{\sum_{i=1}^{n} i^{-\alpha}}, \quad k = 1..n
+
+    Returns:
+        shape ``(n,)``; entry ``k - 1`` is the probability of rank ``k``. Sums to 1.
+    """
+    d_alpha = np.arange(1, n + 1, dtype=np.float64) ** -alpha
+    return d_alpha / d_alpha.sum()
+
+
+def importance_weights(probabilities: np.ndarray, n: int, beta: float) -> np.ndarray:
+    r"""Eq. (13), normalised by the minibatch maximum:
+
+    .. math::
+        W_j = \frac{(S \cdot P(j))^{-\beta}}{\max_{k \in \text{batch}} (S \cdot P(k))^{-\beta}}
+
+    Args:
+        probabilities: :math:`P(j)` of the sampled transitions, shape ``(B,)``.
+        n: :math:`S`, the number of stored transitions.
+        beta: correction strength :math:`\beta \in [0, 1]`.
+
+    Returns:
+        :math:`W_j \in (0, 1]`, shape ``(B,)``.
+    """
+    weights = (n * probabilities) ** -beta
+    return weights / weights.max()
+
+
+def beta_by_step(step: int, total_steps: int, beta0: float) -> float:
+    r"""Linear annealing of :math:`\beta` from :math:`\beta_0` at step 0 to 1 at ``total_steps``."""
+    fraction = min(1.0, step / max(1, total_steps))
+    return beta0 + fraction * (1.0 - beta0)
+
+
+class UniformReplay:
+    """Experience replay of Section II: a ring buffer of :math:`(s, a, r, s', d)`, sampled uniformly."""
+
+    prioritized = False
+
+    def __init__(self, capacity: int, obs_dim: int, act_dim: int, seed: int | None = None) -> None:
+        self.capacity = int(capacity)
+        self.obs_dim = int(obs_dim)
+        self.act_dim = int(act_dim)
+        self.obs = np.zeros((self.capacity, obs_dim), dtype=np.float32)
+        self.action = np.zeros((self.capacity, act_dim), dtype=np.float32)
+        self.reward = np.zeros(self.capacity, dtype=np.float32)
+        self.next_obs = np.zeros((self.capacity, obs_dim), dtype=np.float32)
+        self.terminated = np.zeros(self.capacity, dtype=np.float32)
+        self.rng = np.random.default_rng(seed)
+        self.size = 0  # number of stored transitions, S
+        self.pos = 0  # the slot the next transition is written to
+        self.last_indices: np.ndarray | None = None
+
+    def __len__(self) -> int:
+        return self.size
+
+    def add(
+        self, obs: np.ndarray, action: np.ndarray, reward: float, next_obs: np.ndarray, terminated: bool
+    ) -> int:
+        """Store one transition, overwriting the oldest when full; returns its slot."""
+        slot = self.pos
+        self.obs[slot] = obs
+        self.action[slot] = action
+        self.reward[slot] = reward
+        self.next_obs[slot] = next_obs
+        self.terminated[slot] = float(terminated)
+        self.pos = (self.pos + 1) % self.capacity
+        self.size = min(self.size + 1, self.capacity)
+        return slot
+
+    def _gather(self, indices: np.ndarray, **extra) -> Batch:
+        self.last_indices = indices
+        return Batch(
+            obs=torch.from_numpy(self.obs[indices]),
+            action=torch.from_numpy(self.action[indices]),
+            reward=torch.from_numpy(self.reward[indices]),
+            next_obs=torch.from_numpy(self.next_obs[indices]),
+            terminated=torch.from_numpy(self.terminated[indices]),
+            indices=indices,
+            **extra,
+        )
+
+    def sample(self, batch_size: int, beta: float = 1.0) -> Batch:
+        """Draw ``batch_size`` slots uniformly with replacement (``beta`` is ignored)."""
+        if self.size == 0:
+            raise ValueError("cannot sample from an empty replay buffer")
+        return self._gather(self.rng.integers(0, self.size, size=batch_size))
+
+    def update_priorities(self, indices: np.ndarray, priorities: np.ndarray) -> None:
+        """Uniform replay has no priorities; kept so every buffer has the same interface."""
+
+    def probabilities(self) -> np.ndarray:
+        """:math:`P(j) = 1/S` for every stored slot."""
+        return np.full(self.size, 1.0 / max(1, self.size))
+
+    # -- checkpointing -------------------------------------------------------------------------
+    _arrays = ("obs", "action", "reward", "next_obs", "terminated")
+
+    def state_dict(self) -> dict:
+        state = {name: torch.from_numpy(getattr(self, name)[: self.size].copy()) for name in self._arrays}
+        state.update(size=self.size, pos=self.pos, rng=self.rng.bit_generator.state)
+        return state
+
+    def load_state_dict(self, state: dict) -> None:
+        size = int(state["size"])
+        if size > self.capacity:
+            raise ValueError(f"checkpoint holds {size} transitions, more than buffer_size {self.capacity}")
+        for name in self._arrays:
+            getattr(self, name)[:size] = state[name].numpy()
+        self.size, self.pos = size, int(state["pos"])
+        self.rng.bit_generator.state = state["rng"]
+
+
+class RankBasedReplay(UniformReplay):
+    r"""Rank-based prioritized replay: eq. (12) sampling, eq. (13) weights.
+
+    Args:
+        capacity: the buffer size (the paper's :math:`S` at capacity: 10 000).
+        obs_dim, act_dim: transition shapes.
+        alpha: prioritisation exponent :math:`\alpha` of eq. (12); 0 is uniform over ranks.
+        refresh_every: :math:`K`, how many batches an order over ranks is reused (1 = exact).
+        seed: seed of the sampler's random generator.
+    """
+
+    prioritized = True
+
+    def __init__(
+        self,
+        capacity: int,
+        obs_dim: int,
+        act_dim: int,
+        alpha: float = 0.7,
+        refresh_every: int = 1,
+        seed: int | None = None,
+    ) -> None:
+        super().__init__(capacity, obs_dim, act_dim, seed)
+        self.alpha = float(alpha)
+        self.refresh_every = int(refresh_every)
+        self.priority = np.zeros(self.capacity, dtype=np.float64)
+        self.stamp = np.zeros(self.capacity, dtype=np.int64)  # insertion counter: ties rank newest first
+        self.n_added = 0
+        self.max_priority = 1.0  # given to new transitions
+        # prefix sums H[k-1] = sum_{i<=k} i^-alpha: the unnormalised CDF of eq. (12) at every size
+        self._cum_d_alpha = np.cumsum(np.arange(1, self.capacity + 1, dtype=np.float64) ** -self.alpha)
+        self._order = np.zeros(0, dtype=np.int64)  # slots by rank at the last sort
+        self._new_since_sort: list[int] = []  # slots added since the last sort, oldest first
+        self._samples_since_sort = 0
+        self.last_weights: np.ndarray | None = None
+        self.last_ranks: np.ndarray | None = None
+        self.last_probabilities: np.ndarray | None = None
+
+    def add(
+        self, obs: np.ndarray, action: np.ndarray, reward: float, next_obs: np.ndarray, terminated: bool
+    ) -> int:
+        slot = super().add(obs, action, reward, next_obs, terminated)
+        self.priority[slot] = self.max_priority
+        self.stamp[slot] = self.n_added
+        self.n_added += 1
+        self._new_since_sort.append(slot)
+        return slot
+
+    def sorted_slots(self) -> np.ndarray:
+        """Stored slots from rank 1 (highest priority; newest first among ties) to rank S."""
+        n = self.size
+        return np.lexsort((-self.stamp[:n], -self.priority[:n]))
+
+    def _sort(self) -> None:
+        self._order = self.sorted_slots()
+        self._new_since_sort = []
+        self._samples_since_sort = 0
+        self.max_priority = float(self.priority[: self.size].max())
+
+    def _slots_of_ranks(self, rank_index: np.ndarray) -> np.ndarray:
+        """Slots at 0-based ranks: new transitions first (newest first), then the last sort's order."""
+        new = self._new_since_sort
+        if not new:
+            return self._order[rank_index]
+        recent = np.asarray(new[::-1], dtype=np.int64)[: self.size]
+        m = recent.shape[0]
+        is_new = rank_index < m
+        return np.where(is_new, recent[np.minimum(rank_index, m - 1)], self._order[np.maximum(rank_index - m, 0)])
+
+    def sample(self, batch_size: int, beta: float = 1.0) -> Batch:
+        r"""Draw one rank in each of ``batch_size`` equal-probability segments (eq. 12) and weight
+        the samples by eq. (13)."""
+        n = self.size
+        if n == 0:
+            raise ValueError("cannot sample from an empty replay buffer")
+        if self._samples_since_sort % self.refresh_every == 0 or self._order.shape[0] == 0:
+            self._sort()
+        self._samples_since_sort += 1
+        cum = self._cum_d_alpha[:n]
+        total = cum[-1]
+        u = (np.arange(batch_size) + self.rng.random(batch_size)) / batch_size  # one per segment
+        rank_index = np.minimum(np.searchsorted(cum, u * total, side="right"), n - 1)
+        ranks = rank_index + 1
+        probabilities = ranks.astype(np.float64) ** -self.alpha / total  # eq. (12)
+        weights = importance_weights(probabilities, n, beta)  # eq. (13)
+        indices = self._slots_of_ranks(rank_index)
+        self.last_weights, self.last_ranks, self.last_probabilities = weights, ranks, probabilities
+        return self._gather(
+            indices,
+            weights=torch.from_numpy(weights.astype(np.float32)),
+            ranks=ranks,
+            probabilities=probabilities,
+        )
+
+    def update_priorities(self, indices: np.ndarray, priorities: np.ndarray) -> None:
+        """Write the new priorities (eq. 14 or :math:`|\\delta|`) of the sampled slots."""
+        priorities = np.asarray(priorities, dtype=np.float64)
+        assert indices.shape == priorities.shape, "one priority per sampled index"
+        if not np.all(np.isfinite(priorities)):
+            raise FloatingPointError("priority is NaN or infinite; the buffer keeps its previous priorities")
+        self.priority[indices] = priorities
+        self.max_priority = max(self.max_priority, float(priorities.max()))
+
+    # -- what a viewer needs ----------------------------------------------------------------
+    def priorities(self) -> np.ndarray:
+        """Current priority of every stored slot, shape ``(S,)``."""
+        return self.priority[: self.size].copy()
+
+    def ranks(self) -> np.ndarray:
+        """Current exact rank of every stored slot (1 = highest priority), shape ``(S,)``."""
+        ranks = np.empty(self.size, dtype=np.int64)
+        ranks[self.sorted_slots()] = np.arange(1, self.size + 1)
+        return ranks
+
+    def probabilities(self) -> np.ndarray:
+        """:math:`P(j)` of eq. (12) for every stored slot under the current exact ranks, shape ``(S,)``."""
+        return rank_probabilities(self.size, self.alpha)[self.ranks() - 1]
+
+    # -- checkpointing -------------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        state = super().state_dict()
+        n = self.size
+        state.update(
+            priority=torch.from_numpy(self.priority[:n].copy()),
+            stamp=torch.from_numpy(self.stamp[:n].copy()),
+            n_added=self.n_added,
+            max_priority=self.max_priority,
+            order=torch.from_numpy(self._order.copy()),
+            new_since_sort=list(self._new_since_sort),
+            samples_since_sort=self._samples_since_sort,
+        )
+        return state
+
+    def load_state_dict(self, state: dict) -> None:
+        super().load_state_dict(state)
+        n = self.size
+        self.priority[:n] = state["priority"].numpy()
+        self.stamp[:n] = state["stamp"].numpy()
+        self.n_added = int(state["n_added"])
+        self.max_priority = float(state["max_priority"])
+        self._order = state["order"].numpy().copy()
+        self._new_since_sort = [int(s) for s in state["new_since_sort"]]
+        self._samples_since_sort = int(state["samples_since_sort"])

@@ -1,0 +1,1 @@
+"""dnper-tui: watch DNPER-DDPG learn in a terminal."""
