@@ -47,7 +47,7 @@ class Config:
     tau: float = _setting(0.005, "soft target update rate, eq. 5-6 (paper: 0.005)", gt=0.0, le=1.0)
 
     # -- left open by the paper: chosen by measurement ----------------------------------------
-    hidden_sizes: tuple[int, ...] = _setting((256, 256), "hidden layer widths of actor and critics")
+    hidden_sizes: tuple[int, ...] = _setting((128, 128), "hidden layer widths of actor and critics")
     learning_starts: int = _setting(
         1_000, "random-action steps before the first update (paper's Table I: t > S)", ge=1
     )

@@ -1,0 +1,44 @@
+# Everything a fresh machine needs, one target each. The virtual environment lives in .venv.
+PY ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+# torch first and pinned: the CPU build from the local wheel directory (an unpinned torch pulls CUDA)
+TORCH ?= torch==2.13.0
+
+.PHONY: install dev tui test lint bench docs docs-serve notebooks clean
+
+install:
+	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	@$(BIN)/python -m pip install -q --upgrade pip
+	@$(BIN)/python -m pip install -q $(TORCH)
+	@$(BIN)/python -m pip install -q -e ".[box2d]"
+
+dev:
+	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	@$(BIN)/python -m pip install -q --upgrade pip
+	@$(BIN)/python -m pip install -q $(TORCH)
+	@$(BIN)/python -m pip install -q -e ".[box2d,dev,docs,compare]"
+
+tui: install
+	$(BIN)/dnper-tui
+
+test: dev
+	$(BIN)/python -m pytest -n 2
+
+lint: dev
+	$(BIN)/ruff check .
+
+bench: dev
+	$(BIN)/python benchmarks/run_all.py
+
+docs: dev
+	$(BIN)/mkdocs build --strict
+
+docs-serve: dev
+	$(BIN)/mkdocs serve
+
+notebooks: install
+	cd notebooks && ../$(BIN)/jupyter lab
+
+clean:
+	rm -rf site build *.egg-info .pytest_cache .ruff_cache
