@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import signal
 import sys
 import time
 from collections.abc import Sequence
@@ -17,6 +18,7 @@ from typing import Any
 
 from .config import Config, setting_help
 from .errors import ConfigError, DnperError
+from .training import Control
 
 PROG = "dnper-edu"
 
@@ -50,6 +52,10 @@ def config_from_args(args: argparse.Namespace, base: dict[str, Any] | None = Non
         if raw is not None:
             values[f.name] = parse_setting(f, raw)
     return Config.from_dict(values)
+
+
+def _field(name: str) -> dataclasses.Field:
+    return {f.name: f for f in dataclasses.fields(Config)}[name]
 
 
 def parse_setting(f: dataclasses.Field, raw: str) -> Any:
@@ -99,6 +105,35 @@ def default_run_dir(config: Config) -> Path:
     return Path("runs") / f"{config.algo}-{config.env_id}-s{config.seed}-{stamp}"
 
 
+class StopOnSignal:
+    """SIGINT / SIGTERM ask the loop to stop at the next safe point (after the current step);
+    a second signal interrupts at once. Remembers which signal arrived, for the exit status."""
+
+    def __init__(self, control: Control) -> None:
+        self.control = control
+        self.received: int | None = None
+        self._previous: dict[int, Any] = {}
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        self.received = signum
+        self.control.stop()
+        for sig, handler in self._previous.items():  # a second signal: default behaviour
+            signal.signal(sig, handler)
+
+    def __enter__(self) -> StopOnSignal:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+
+    @property
+    def exit_status(self) -> int:
+        return 128 + int(self.received) if self.received is not None else 0
+
+
 def cmd_train(args: argparse.Namespace) -> int:
     from .progress import TrainingProgress
     from .training import Trainer
@@ -110,17 +145,26 @@ def cmd_train(args: argparse.Namespace) -> int:
                 f"--resume continues a run with its own settings; only --total-steps may change "
                 f"(got --{sorted(overrides - {'total_steps'})[0].replace('_', '-')})"
             )
-        total = int(args.total_steps) if args.total_steps is not None else None
+        total = int(parse_setting(_field("total_steps"), args.total_steps)) if args.total_steps else None
         progress = TrainingProgress(disable=args.quiet)
-        trainer = Trainer.resume(args.resume, observers=[progress], total_steps=total)
+        control = Control()
+        trainer = Trainer.resume(args.resume, observers=[progress], control=control, total_steps=total)
         run_dir = args.resume
     else:
         config = config_from_args(args)
         run_dir = args.out or default_run_dir(config)
         progress = TrainingProgress(disable=args.quiet)
-        trainer = Trainer(config, run_dir, observers=[progress])
-    with progress.attach(trainer):
+        control = Control()
+        trainer = Trainer(config, run_dir, observers=[progress], control=control)
+    with StopOnSignal(control) as stopper, progress.attach(trainer):
         result = trainer.run()
+    if result.reason == "stopped":
+        print(
+            f"stopped at step {result.steps} of {trainer.config.total_steps} (episode {result.episodes}); "
+            f"checkpoint saved in {run_dir}\nresume with: {PROG} train --resume {run_dir}",
+            file=sys.stderr,
+        )
+        return stopper.exit_status or 130
     final = result.final_eval
     if final is not None:
         print(f"final evaluation ({trainer.config.eval_episodes} episodes, no noise): "

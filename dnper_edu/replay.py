@@ -27,9 +27,10 @@ capacity, so the distribution is exact for every fill level :math:`S`.
 
 ``refresh_every`` (:math:`K`) chooses how often the order over ranks is recomputed. ``K = 1``
 sorts before every batch: the exact sampler. ``K > 1`` keeps the order of the last sort for
-up to :math:`K` batches (Schaul et al. re-sort only now and then too); transitions added since then
-are placed first, newest first, and priority updates take effect at the next sort. The order a
-batch is drawn from is therefore never more than :math:`K` batches old.
+up to :math:`K` batches (Schaul et al. re-sort only now and then too): transitions added since then
+are placed first, newest first; the transitions they overwrote leave the order; priority updates
+take effect at the next sort. The order a batch is drawn from is never more than :math:`K`
+batches old, and every stored transition always has exactly one rank.
 """
 
 from __future__ import annotations
@@ -205,7 +206,9 @@ class RankBasedReplay(UniformReplay):
         # prefix sums H[k-1] = sum_{i<=k} i^-alpha: the unnormalised CDF of eq. (12) at every size
         self._cum_d_alpha = np.cumsum(np.arange(1, self.capacity + 1, dtype=np.float64) ** -self.alpha)
         self._order = np.zeros(0, dtype=np.int64)  # slots by rank at the last sort
+        self._position = np.full(self.capacity, -1, dtype=np.int64)  # slot -> index in _order
         self._new_since_sort: list[int] = []  # slots added since the last sort, oldest first
+        self._removed: list[int] = []  # indices in _order whose transition was overwritten since
         self._samples_since_sort = 0
         self.last_weights: np.ndarray | None = None
         self.last_ranks: np.ndarray | None = None
@@ -215,6 +218,9 @@ class RankBasedReplay(UniformReplay):
         self, obs: np.ndarray, action: np.ndarray, reward: float, next_obs: np.ndarray, terminated: bool
     ) -> int:
         slot = super().add(obs, action, reward, next_obs, terminated)
+        if self._position[slot] >= 0:  # the overwritten transition leaves the last sort's order
+            self._removed.append(int(self._position[slot]))
+            self._position[slot] = -1
         self.priority[slot] = self.max_priority
         self.stamp[slot] = self.n_added
         self.n_added += 1
@@ -228,19 +234,26 @@ class RankBasedReplay(UniformReplay):
 
     def _sort(self) -> None:
         self._order = self.sorted_slots()
+        self._position[self._order] = np.arange(self._order.shape[0])
         self._new_since_sort = []
+        self._removed = []
         self._samples_since_sort = 0
         self.max_priority = float(self.priority[: self.size].max())
 
     def _slots_of_ranks(self, rank_index: np.ndarray) -> np.ndarray:
-        """Slots at 0-based ranks: new transitions first (newest first), then the last sort's order."""
-        new = self._new_since_sort
-        if not new:
+        """Slots at 0-based ranks: new transitions first (newest first), then the last sort's
+        order without the transitions overwritten since."""
+        if not self._new_since_sort:
             return self._order[rank_index]
-        recent = np.asarray(new[::-1], dtype=np.int64)[: self.size]
+        recent = np.asarray(self._new_since_sort[::-1], dtype=np.int64)
         m = recent.shape[0]
-        is_new = rank_index < m
-        return np.where(is_new, recent[np.minimum(rank_index, m - 1)], self._order[np.maximum(rank_index - m, 0)])
+        k = np.maximum(rank_index - m, 0)  # index into the order with the removed entries skipped
+        if self._removed:
+            removed = np.sort(np.asarray(self._removed, dtype=np.int64))
+            # the k-th entry not removed sits at k + #{i : removed_i - i <= k}
+            k = k + np.searchsorted(removed - np.arange(removed.shape[0]), k, side="right")
+        k = np.minimum(k, self._order.shape[0] - 1)  # (np.where evaluates both branches)
+        return np.where(rank_index < m, recent[np.minimum(rank_index, m - 1)], self._order[k])
 
     def sample(self, batch_size: int, beta: float = 1.0) -> Batch:
         r"""Draw one rank in each of ``batch_size`` equal-probability segments (eq. 12) and weight
@@ -248,7 +261,8 @@ class RankBasedReplay(UniformReplay):
         n = self.size
         if n == 0:
             raise ValueError("cannot sample from an empty replay buffer")
-        if self._samples_since_sort % self.refresh_every == 0 or self._order.shape[0] == 0:
+        due = self._samples_since_sort % self.refresh_every == 0
+        if due or self._order.shape[0] == 0 or len(self._new_since_sort) >= n:
             self._sort()
         self._samples_since_sort += 1
         cum = self._cum_d_alpha[:n]
@@ -302,6 +316,7 @@ class RankBasedReplay(UniformReplay):
             max_priority=self.max_priority,
             order=torch.from_numpy(self._order.copy()),
             new_since_sort=list(self._new_since_sort),
+            removed=list(self._removed),
             samples_since_sort=self._samples_since_sort,
         )
         return state
@@ -314,5 +329,10 @@ class RankBasedReplay(UniformReplay):
         self.n_added = int(state["n_added"])
         self.max_priority = float(state["max_priority"])
         self._order = state["order"].numpy().copy()
+        self._position[:] = -1
+        self._position[self._order] = np.arange(self._order.shape[0])
         self._new_since_sort = [int(s) for s in state["new_since_sort"]]
+        self._removed = [int(i) for i in state["removed"]]
+        for slot in self._new_since_sort:
+            self._position[slot] = -1
         self._samples_since_sort = int(state["samples_since_sort"])

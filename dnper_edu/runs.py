@@ -151,6 +151,11 @@ class RunDir:
         for name, n in rows.items():
             truncate_rows(self.path / f"{name}.csv", int(n))
 
+    def remove_stale_temporaries(self) -> None:
+        """Temporary files left by a write that was killed half-way (the checkpoint itself is intact)."""
+        for tmp in self.path.glob(f".{CHECKPOINT_NAME}.*.tmp"):
+            tmp.unlink(missing_ok=True)
+
     def save_checkpoint(self, state: dict[str, Any]) -> Path:
         state = {"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION, **state}
         save_atomic(state, self.checkpoint_path)

@@ -228,6 +228,7 @@ class Trainer:
             config.save(folder.path / "config.json")
         trainer = cls(config, None, observers, control)
         trainer.run_dir = folder
+        folder.remove_stale_temporaries()
         trainer.load_state_dict(state)
         folder.truncate_logs(state["log_rows"])
         return trainer
@@ -299,7 +300,10 @@ class Trainer:
         try:
             out = self.agent.update(self.buffer, beta, trace=trace)
         except NumericalError as err:
-            raise NumericalError(f"training stopped at step {self.step}: {err}") from None
+            kept = ""
+            if self.run_dir is not None and self.run_dir.checkpoint_path.exists():
+                kept = f"; the last good checkpoint is kept in {self.run_dir.path}"
+            raise NumericalError(f"training stopped at step {self.step}: {err}{kept}") from None
         self._last_metrics = out
         if self.agent.n_updates % self.config.log_every == 0:
             self.emit(UpdateLog(self.step, self.agent.n_updates, self.update_metrics(beta)))
