@@ -18,8 +18,9 @@ Rank-based prioritized replay (Schaul et al., 2016, Section 3.3), as DNPER-DDPG 
   largest weight of the minibatch so that :math:`W_j \in (0, 1]` (as Schaul et al. do; the paper
   leaves it unnormalised). :math:`S` is the number of stored transitions. :math:`\beta` is
   annealed from :math:`\beta_0` to 1 over training (:func:`beta_by_step`).
-* a new transition gets the current maximum priority, and ties rank the newest first, so every
-  transition is ranked first when it arrives and is soon replayed at least once.
+* a new transition gets the current maximum priority (one floating-point step above it, so that
+  the newest is strictly first): every transition is ranked first when it arrives and is soon
+  replayed at least once.
 * when the buffer is full the oldest transition is overwritten (a ring).
 
 The normaliser :math:`\sum_{k=1}^{S} k^{-\alpha}` is a prefix sum, computed once for the
@@ -104,11 +105,16 @@ class UniformReplay:
         self.capacity = int(capacity)
         self.obs_dim = int(obs_dim)
         self.act_dim = int(act_dim)
-        self.obs = np.zeros((self.capacity, obs_dim), dtype=np.float32)
-        self.action = np.zeros((self.capacity, act_dim), dtype=np.float32)
-        self.reward = np.zeros(self.capacity, dtype=np.float32)
-        self.next_obs = np.zeros((self.capacity, obs_dim), dtype=np.float32)
-        self.terminated = np.zeros(self.capacity, dtype=np.float32)
+        # one row per transition, [s | a | r | s' | d]: a minibatch is a single gather
+        o, a = self.obs_dim, self.act_dim
+        self.data = np.zeros((self.capacity, 2 * o + a + 2), dtype=np.float32)
+        self._columns = {
+            "obs": slice(0, o),
+            "action": slice(o, o + a),
+            "reward": o + a,
+            "next_obs": slice(o + a + 1, 2 * o + a + 1),
+            "terminated": 2 * o + a + 1,
+        }
         self.rng = np.random.default_rng(seed)
         self.size = 0  # number of stored transitions, S
         self.pos = 0  # the slot the next transition is written to
@@ -117,28 +123,37 @@ class UniformReplay:
     def __len__(self) -> int:
         return self.size
 
+    # views of the storage by field, shape (capacity, ...)
+    obs = property(lambda self: self.data[:, self._columns["obs"]])
+    action = property(lambda self: self.data[:, self._columns["action"]])
+    reward = property(lambda self: self.data[:, self._columns["reward"]])
+    next_obs = property(lambda self: self.data[:, self._columns["next_obs"]])
+    terminated = property(lambda self: self.data[:, self._columns["terminated"]])
+
     def add(
         self, obs: np.ndarray, action: np.ndarray, reward: float, next_obs: np.ndarray, terminated: bool
     ) -> int:
         """Store one transition, overwriting the oldest when full; returns its slot."""
         slot = self.pos
-        self.obs[slot] = obs
-        self.action[slot] = action
-        self.reward[slot] = reward
-        self.next_obs[slot] = next_obs
-        self.terminated[slot] = float(terminated)
+        row, c = self.data[slot], self._columns
+        row[c["obs"]] = obs
+        row[c["action"]] = action
+        row[c["reward"]] = reward
+        row[c["next_obs"]] = next_obs
+        row[c["terminated"]] = float(terminated)
         self.pos = (self.pos + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
         return slot
 
     def _gather(self, indices: np.ndarray, **extra) -> Batch:
         self.last_indices = indices
+        rows, c = torch.from_numpy(self.data[indices]), self._columns
         return Batch(
-            obs=torch.from_numpy(self.obs[indices]),
-            action=torch.from_numpy(self.action[indices]),
-            reward=torch.from_numpy(self.reward[indices]),
-            next_obs=torch.from_numpy(self.next_obs[indices]),
-            terminated=torch.from_numpy(self.terminated[indices]),
+            obs=rows[:, c["obs"]],
+            action=rows[:, c["action"]],
+            reward=rows[:, c["reward"]],
+            next_obs=rows[:, c["next_obs"]],
+            terminated=rows[:, c["terminated"]],
             indices=indices,
             **extra,
         )
@@ -157,19 +172,21 @@ class UniformReplay:
         return np.full(self.size, 1.0 / max(1, self.size))
 
     # -- checkpointing -------------------------------------------------------------------------
-    _arrays = ("obs", "action", "reward", "next_obs", "terminated")
-
     def state_dict(self) -> dict:
-        state = {name: torch.from_numpy(getattr(self, name)[: self.size].copy()) for name in self._arrays}
-        state.update(size=self.size, pos=self.pos, rng=self.rng.bit_generator.state)
-        return state
+        return {
+            "data": torch.from_numpy(self.data[: self.size].copy()),
+            "size": self.size,
+            "pos": self.pos,
+            "rng": self.rng.bit_generator.state,
+        }
 
     def load_state_dict(self, state: dict) -> None:
         size = int(state["size"])
-        if size > self.capacity:
-            raise ValueError(f"checkpoint holds {size} transitions, more than buffer_size {self.capacity}")
-        for name in self._arrays:
-            getattr(self, name)[:size] = state[name].numpy()
+        data = state["data"].numpy()
+        if size > self.capacity or data.shape != (size, self.data.shape[1]):
+            raise ValueError(f"checkpoint holds {tuple(data.shape)} transitions, this buffer takes "
+                             f"up to ({self.capacity}, {self.data.shape[1]})")
+        self.data[:size] = data
         self.size, self.pos = size, int(state["pos"])
         self.rng.bit_generator.state = state["rng"]
 
@@ -200,9 +217,7 @@ class RankBasedReplay(UniformReplay):
         self.alpha = float(alpha)
         self.refresh_every = int(refresh_every)
         self.priority = np.zeros(self.capacity, dtype=np.float64)
-        self.stamp = np.zeros(self.capacity, dtype=np.int64)  # insertion counter: ties rank newest first
-        self.n_added = 0
-        self.max_priority = 1.0  # given to new transitions
+        self.max_priority = 1.0  # the largest priority stored (new transitions go just above it)
         # prefix sums H[k-1] = sum_{i<=k} i^-alpha: the unnormalised CDF of eq. (12) at every size
         self._cum_d_alpha = np.cumsum(np.arange(1, self.capacity + 1, dtype=np.float64) ** -self.alpha)
         self._order = np.zeros(0, dtype=np.int64)  # slots by rank at the last sort
@@ -221,16 +236,14 @@ class RankBasedReplay(UniformReplay):
         if self._position[slot] >= 0:  # the overwritten transition leaves the last sort's order
             self._removed.append(int(self._position[slot]))
             self._position[slot] = -1
+        self.max_priority = float(np.nextafter(self.max_priority, np.inf))  # newest strictly first
         self.priority[slot] = self.max_priority
-        self.stamp[slot] = self.n_added
-        self.n_added += 1
         self._new_since_sort.append(slot)
         return slot
 
     def sorted_slots(self) -> np.ndarray:
-        """Stored slots from rank 1 (highest priority; newest first among ties) to rank S."""
-        n = self.size
-        return np.lexsort((-self.stamp[:n], -self.priority[:n]))
+        """Stored slots from rank 1 (highest priority) to rank S."""
+        return np.argsort(-self.priority[: self.size])
 
     def _sort(self) -> None:
         self._order = self.sorted_slots()
@@ -311,8 +324,6 @@ class RankBasedReplay(UniformReplay):
         n = self.size
         state.update(
             priority=torch.from_numpy(self.priority[:n].copy()),
-            stamp=torch.from_numpy(self.stamp[:n].copy()),
-            n_added=self.n_added,
             max_priority=self.max_priority,
             order=torch.from_numpy(self._order.copy()),
             new_since_sort=list(self._new_since_sort),
@@ -325,8 +336,6 @@ class RankBasedReplay(UniformReplay):
         super().load_state_dict(state)
         n = self.size
         self.priority[:n] = state["priority"].numpy()
-        self.stamp[:n] = state["stamp"].numpy()
-        self.n_added = int(state["n_added"])
         self.max_priority = float(state["max_priority"])
         self._order = state["order"].numpy().copy()
         self._position[:] = -1

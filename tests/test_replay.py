@@ -69,9 +69,10 @@ def test_new_transition_ranks_first_with_max_priority():
     buffer.update_priorities(np.array([0, 1, 2]), np.array([1.0, 4.0, -2.0]))
     buffer.sample(2)  # a sort: the max is now 4
     fill(buffer, 1)
-    assert buffer.priority[3] == 4.0
-    assert buffer.ranks()[3] == 1  # ties rank the newest first
-    assert buffer.sorted_slots()[0] == 3
+    assert buffer.priority[3] == np.nextafter(4.0, np.inf)  # the max, one step above: strictly first
+    assert buffer.ranks()[3] == 1
+    fill(buffer, 1)
+    np.testing.assert_array_equal(buffer.sorted_slots()[:3], [4, 3, 1])  # newest first
 
 
 def test_ring_overwrite_keeps_priorities_consistent():
@@ -80,7 +81,7 @@ def test_ring_overwrite_keeps_priorities_consistent():
     buffer.update_priorities(np.arange(4), np.array([1.0, 2.0, 3.0, 4.0]))
     fill(buffer, 1)  # overwrites slot 0
     assert buffer.pos == 1 and len(buffer) == 4
-    assert buffer.priority[0] == 4.0 and buffer.ranks()[0] == 1
+    assert buffer.priority[0] == pytest.approx(4.0) and buffer.ranks()[0] == 1
 
 
 def test_stratified_one_draw_per_segment():
