@@ -121,6 +121,9 @@ class Agent:
         self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=config.actor_lr, fused=True)
         self.critic_optimizer = torch.optim.Adam(self.critics.parameters(), lr=config.critic_lr, fused=True)
         self._actor_params = list(self.actor.parameters())
+        # eq. (5)-(6) act on both targets at once: theta' <- tau theta + (1 - tau) theta'
+        self._target_params = [*self.actor_target.parameters(), *self.critics_target.parameters()]
+        self._online_params = [*self.actor.parameters(), *self.critics.parameters()]
         self.generator = torch.Generator().manual_seed(config.seed + 2)  # target-policy noise
         self.n_updates = 0
         self.priority_fn: Callable[[torch.Tensor, torch.Tensor], torch.Tensor] | None = {
@@ -188,12 +191,12 @@ class Agent:
             self.actor_optimizer.zero_grad(set_to_none=True)
             loss_pi.backward(inputs=self._actor_params)  # chain rule of eq. (4); critics untouched
             self.actor_optimizer.step()
-            soft_update(self.actor_target, self.actor, cfg.tau)  # eq. (6)
-            soft_update(self.critics_target, self.critics, cfg.tau)  # eq. (5)
+            soft_update(self._target_params, self._online_params, cfg.tau)  # eq. (5), (6)
 
-        out: dict[str, Any] = {"critic_loss": critic_loss_value, "q_mean": q.detach().mean(dim=1)}
+        # tensors, turned into numbers only when someone reads them (logging every log_every updates)
+        out: dict[str, Any] = {"critic_loss": critic_loss_value, "q": q.detach()}
         if loss_pi is not None:
-            out["actor_loss"] = loss_pi.item()
+            out["actor_loss"] = loss_pi.detach()
         if trace:
             out["trace"] = self._trace(batch, beta, y_i, y, q.detach(), priority, out)
         return out
@@ -220,7 +223,7 @@ class Agent:
             "delta": delta.numpy().copy(),
             "priority": None if priority is None else priority.numpy().copy(),
             "critic_loss": losses["critic_loss"],
-            "actor_loss": losses.get("actor_loss"),
+            "actor_loss": None if losses.get("actor_loss") is None else losses["actor_loss"].item(),
         }
 
     @torch.no_grad()

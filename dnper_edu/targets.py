@@ -16,6 +16,8 @@ Shapes: ``B`` samples, ``K`` critics. Per-critic quantities are ``(K, B)``, per-
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import torch
 from torch import nn
 
@@ -128,17 +130,26 @@ def td_error(y: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
 
 
 @torch.no_grad()
-def soft_update(target: nn.Module, source: nn.Module, tau: float) -> None:
-    r"""Polyak ("soft") update of a target network, eq. (5)-(6) in their corrected form:
+def soft_update(
+    target: nn.Module | Sequence[torch.Tensor], source: nn.Module | Sequence[torch.Tensor], tau: float
+) -> None:
+    r"""Polyak ("soft") update of target networks, eq. (5)-(6) in their corrected form:
 
     .. math::
         \theta' \leftarrow \tau\,\theta + (1 - \tau)\,\theta'
 
     (the paper prints :math:`(1-\tau)\theta` for the second term; it must be the target's own
-    :math:`\theta'`, or the target would simply copy the network). Applied to every parameter of
-    the module at once.
+    :math:`\theta'`, or the target would simply copy the network).
+
+    Args:
+        target: the target network :math:`\theta'`, or a list of its parameters.
+        source: the learnt network :math:`\theta`, or a list of its parameters (same layout).
+        tau: update rate :math:`\tau`.
+
+    Every parameter is updated in one call (a list of the actor's and critics' parameters
+    updates both targets at once: eq. 5 and eq. 6 together).
     """
-    target_params = list(target.parameters())
-    source_params = list(source.parameters())
+    target_params = list(target.parameters()) if isinstance(target, nn.Module) else list(target)
+    source_params = list(source.parameters()) if isinstance(source, nn.Module) else list(source)
     assert len(target_params) == len(source_params), "target and source must have the same layout"
     torch._foreach_lerp_(target_params, source_params, tau)

@@ -174,6 +174,9 @@ class Trainer:
     ) -> None:
         self.config = config
         torch.set_num_threads(config.threads)
+        # tiny values in Adam's second moments are denormal floats, which the CPU handles ~5x slower;
+        # flushing them to zero changes nothing measurable in learning (see docs/performance.md)
+        torch.set_flush_denormal(True)
         self.spec: AlgoSpec = resolve_spec(config)
         self.env = make_env(config.env_id)
         self.eval_env = make_env(config.env_id)
@@ -314,10 +317,11 @@ class Trainer:
     def update_metrics(self, beta: float) -> dict[str, float]:
         """The row of updates.csv: this update's losses, Q means on its batch, priority stats."""
         out = self._last_metrics
-        q_mean = out["q_mean"].tolist()
+        q_mean = out["q"].mean(dim=1).tolist()
+        actor_loss = out.get("actor_loss")
         metrics: dict[str, float] = {
             "critic_loss": out["critic_loss"],
-            "actor_loss": out.get("actor_loss"),
+            "actor_loss": None if actor_loss is None else actor_loss.item(),
             "q1_mean": q_mean[0],
             "q2_mean": q_mean[1] if len(q_mean) > 1 else None,
             "q_gap": abs(q_mean[0] - q_mean[1]) if len(q_mean) > 1 else None,
