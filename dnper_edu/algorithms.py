@@ -82,13 +82,23 @@ def resolve_spec(config: Config) -> AlgoSpec:
     return spec
 
 
+def sampler_refresh(config: Config) -> int:
+    """Batches between re-sorts of the ranks: the setting, or 1% of the capacity when it is 0.
+
+    Measured on Pendulum-v1 (seeds 0-4, benchmarks/results/refresh_learning.md): re-sorting every
+    1, 10, 100 or 1000 batches learns alike, so the default keeps the sort's cost per batch flat
+    as the buffer grows (the order is never older than 1% of the buffer's turnover).
+    """
+    return config.sampler_refresh or max(1, config.buffer_size // 100)
+
+
 def make_replay(spec: AlgoSpec, config: Config, obs_dim: int, act_dim: int) -> UniformReplay:
     """The replay buffer an algorithm uses, seeded from the run's seed."""
     seed = config.seed + 1
     if spec.replay == "rank":
         return RankBasedReplay(
             config.buffer_size, obs_dim, act_dim, alpha=config.alpha,
-            refresh_every=config.sampler_refresh, seed=seed,
+            refresh_every=sampler_refresh(config), seed=seed,
         )
     return UniformReplay(config.buffer_size, obs_dim, act_dim, seed=seed)
 

@@ -60,7 +60,9 @@ class Config:
     alpha: float = _setting(0.7, "rank prioritisation exponent of eq. 12 (Schaul et al.: 0.7)", ge=0.0)
     beta0: float = _setting(0.5, "initial IS exponent of eq. 13, annealed to 1 (Schaul et al.: 0.5)", ge=0.0, le=1.0)
     priority_eps: float = _setting(1e-6, "epsilon of eq. 14", ge=0.0)
-    sampler_refresh: int = _setting(1, "batches between re-sorts of the ranks (1 = exact)", ge=1)
+    sampler_refresh: int = _setting(
+        0, "batches between re-sorts of the ranks (1 = exact; 0 = buffer_size // 100, measured)", ge=0
+    )
 
     # -- algorithm overrides, for ablations ---------------------------------------------------
     replay: str | None = _setting(None, "override the replay: uniform or rank", choices=("uniform", "rank"))

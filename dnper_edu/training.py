@@ -93,6 +93,7 @@ class Control:
         self._cond = threading.Condition()
         self.state = "paused" if paused else "running"  # running | paused | stepping
         self.stop_requested = False
+        self.checkpoint_requested = False
 
     @property
     def paused(self) -> bool:
@@ -126,10 +127,21 @@ class Control:
             self.stop_requested = True
             self._cond.notify_all()
 
+    def request_checkpoint(self) -> None:
+        """Ask the loop to write a checkpoint at its next safe point (also while paused)."""
+        with self._cond:
+            self.checkpoint_requested = True
+            self._cond.notify_all()
+
+    def take_checkpoint_request(self) -> bool:
+        with self._cond:
+            requested, self.checkpoint_requested = self.checkpoint_requested, False
+            return requested
+
     def gate(self) -> bool:
         """Called by the loop before every env step: wait while paused; False once stop was asked."""
         with self._cond:
-            while self.state == "paused" and not self.stop_requested:
+            while self.state == "paused" and not self.stop_requested and not self.checkpoint_requested:
                 self._cond.wait(timeout=0.1)
             return not self.stop_requested
 
@@ -174,9 +186,6 @@ class Trainer:
     ) -> None:
         self.config = config
         torch.set_num_threads(config.threads)
-        # tiny values in Adam's second moments are denormal floats, which the CPU handles ~5x slower;
-        # flushing them to zero changes nothing measurable in learning (see docs/performance.md)
-        torch.set_flush_denormal(True)
         self.spec: AlgoSpec = resolve_spec(config)
         self.env = make_env(config.env_id)
         self.eval_env = make_env(config.env_id)
@@ -347,11 +356,19 @@ class Trainer:
         self._open_logs()
         self._t0 = time.perf_counter() - (self.wall_time - self._elapsed_before)
         reason = "done"
+        # Tiny values in Adam's second moments are denormal floats, which this CPU handles several
+        # times slower. Flush them to zero while training (a per-thread processor setting, restored
+        # on exit so that the caller's own numerics are left alone); see docs/performance.md.
+        torch.set_flush_denormal(True)
         try:
             while self.step < end:
                 if control is not None and not control.gate():
                     reason = "stopped"
                     break
+                if control is not None and control.take_checkpoint_request():
+                    self.save_checkpoint()
+                    if control.paused:
+                        continue
                 self.env_step()
                 if self.step >= cfg.learning_starts:
                     stepping = control is not None and control.state == "stepping"
@@ -363,9 +380,11 @@ class Trainer:
                 if cfg.checkpoint_every and self.step % cfg.checkpoint_every == 0 and self.step < cfg.total_steps:
                     self.save_checkpoint()
         except BaseException:
+            torch.set_flush_denormal(False)
             self.emit(Finished(self.step, "error", self.wall_time))
             self._close_logs()
             raise
+        torch.set_flush_denormal(False)
         final = None
         if self.step >= cfg.total_steps:
             final = self.evaluate()

@@ -1,0 +1,325 @@
+r"""Training off the UI loop: a session runs the :class:`~dnper_edu.training.Trainer` in a thread
+or in a child process, and talks to the UI only through
+
+* the training loop's **events** (and a periodic :class:`BufferSnapshot`), put on a queue that the
+  UI drains a few times per second, and
+* a **control channel**: pause, resume, step one update, save a checkpoint, stop.
+
+The two backends have the same interface; ``benchmarks/tui_overhead.py`` measures both.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import queue
+import threading
+import time
+import traceback
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from dnper_edu import Config, Control, Trainer
+from dnper_edu.errors import DnperError
+from dnper_edu.replay import RankBasedReplay, beta_by_step
+from dnper_edu.training import EpisodeEnd, Event, Finished, UpdateLog, UpdateTrace
+
+SNAPSHOT_INTERVAL = 0.25  # seconds between buffer snapshots (the UI refreshes at about 4 Hz)
+
+
+@dataclass(frozen=True)
+class Started:
+    """The session's trainer is built: what the header needs to know, and the history so far."""
+
+    algo: str
+    env_id: str
+    seed: int
+    total_steps: int
+    step: int
+    episode: int
+    run_dir: str | None
+    alpha: float
+    prioritized: bool
+    returns: tuple[tuple[int, float], ...]
+
+
+@dataclass(frozen=True)
+class BufferSnapshot:
+    """The replay buffer as the viewer draws it (a copy, taken in the training thread)."""
+
+    step: int
+    episode: int
+    updates: int
+    wall_time: float
+    size: int
+    capacity: int
+    pos: int
+    beta: float
+    priorities: np.ndarray | None  # (S,) for rank-based replay, else None
+    last_indices: np.ndarray | None
+    last_weights: np.ndarray | None
+    last_ranks: np.ndarray | None
+
+
+@dataclass(frozen=True)
+class Failed:
+    """Training stopped on an error; ``message`` is one line for the user."""
+
+    message: str
+
+
+def snapshot(trainer: Trainer) -> BufferSnapshot:
+    buffer = trainer.buffer
+    ranked = isinstance(buffer, RankBasedReplay)
+    return BufferSnapshot(
+        step=trainer.step,
+        episode=trainer.episode,
+        updates=trainer.agent.n_updates,
+        wall_time=trainer.wall_time,
+        size=buffer.size,
+        capacity=buffer.capacity,
+        pos=buffer.pos,
+        beta=beta_by_step(trainer.step, trainer.config.total_steps, trainer.config.beta0),
+        priorities=buffer.priorities() if ranked else None,
+        last_indices=None if buffer.last_indices is None else buffer.last_indices.copy(),
+        last_weights=None if not ranked or buffer.last_weights is None else buffer.last_weights.copy(),
+        last_ranks=None if not ranked or buffer.last_ranks is None else buffer.last_ranks.copy(),
+    )
+
+
+class Forwarder:
+    """Observer in the training thread: forwards events, adds a buffer snapshot now and then."""
+
+    def __init__(self, trainer_ref: list[Trainer], out: Any) -> None:
+        self.trainer_ref = trainer_ref
+        self.out = out
+        self._last = 0.0
+
+    def __call__(self, event: Event) -> None:
+        self.out.put(event)
+        now = time.perf_counter()
+        urgent = isinstance(event, (UpdateTrace, Finished))
+        if (urgent or (isinstance(event, (UpdateLog, EpisodeEnd)) and now - self._last >= SNAPSHOT_INTERVAL)) and self.trainer_ref:
+            self._last = now
+            self.out.put(snapshot(self.trainer_ref[0]))
+
+
+def build_trainer(config: Config | None, run_dir: str | None, resume: str | None, forwarder: Forwarder,
+                  control: Control) -> Trainer:
+    if resume is not None:
+        trainer = Trainer.resume(resume, observers=[forwarder], control=control)
+    else:
+        trainer = Trainer(config, run_dir, observers=[forwarder], control=control)
+    forwarder.trainer_ref.append(trainer)
+    return trainer
+
+
+def started_event(trainer: Trainer) -> Started:
+    cfg = trainer.config
+    returns = tuple(zip(_episode_steps(trainer), trainer.episode_returns, strict=False))
+    return Started(cfg.algo, cfg.env_id, cfg.seed, cfg.total_steps, trainer.step, trainer.episode,
+                   None if trainer.run_dir is None else str(trainer.run_dir.path), cfg.alpha,
+                   isinstance(trainer.buffer, RankBasedReplay), returns)
+
+
+def _episode_steps(trainer: Trainer) -> list[int]:
+    """Steps at which past episodes ended (read back from the run folder on resume)."""
+    if trainer.run_dir is None or not trainer.episode_returns:
+        return []
+    from dnper_edu.runs import read_csv
+
+    steps = read_csv(trainer.run_dir.path / "episodes.csv").get("step", np.zeros(0))
+    return [int(s) for s in steps[: len(trainer.episode_returns)]]
+
+
+def _train(trainer: Trainer, out: Any) -> None:
+    out.put(started_event(trainer))
+    out.put(snapshot(trainer))
+    try:
+        trainer.run()
+    except DnperError as err:
+        out.put(Failed(str(err)))
+    except Exception as err:  # a bug: keep the UI alive long enough to say so
+        out.put(Failed(f"{type(err).__name__}: {err} (see the log)"))
+        traceback.print_exc()
+
+
+class ThreadSession:
+    """Training in a thread of the UI's process (torch releases the GIL inside its kernels)."""
+
+    backend = "thread"
+
+    def __init__(self, config: Config | None = None, run_dir: str | None = None, resume: str | None = None,
+                 paused: bool = False, trainer: Trainer | None = None) -> None:
+        self.events: queue.Queue = queue.Queue()
+        self.control = Control(paused=paused)
+        forwarder = Forwarder([], self.events)
+        if trainer is not None:  # an already built trainer (tests, notebooks)
+            trainer.observers.append(forwarder)
+            trainer.control = self.control
+            forwarder.trainer_ref.append(trainer)
+            self.trainer = trainer
+        else:
+            self.trainer = build_trainer(config, run_dir, resume, forwarder, self.control)
+        self._thread = threading.Thread(target=_train, args=(self.trainer, self.events), daemon=True,
+                                        name="dnper-training")
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def pause(self) -> None:
+        self.control.pause()
+
+    def resume(self) -> None:
+        self.control.resume()
+
+    def step(self) -> None:
+        self.control.step()
+
+    def checkpoint(self) -> None:
+        self.control.request_checkpoint()
+
+    def stop(self) -> None:
+        self.control.stop()
+
+    def join(self, timeout: float | None = None) -> bool:
+        self._thread.join(timeout)
+        return not self._thread.is_alive()
+
+    @property
+    def alive(self) -> bool:
+        return self._thread.is_alive()
+
+    def poll(self) -> list[Any]:
+        items = []
+        while True:
+            try:
+                items.append(self.events.get_nowait())
+            except queue.Empty:
+                return items
+
+
+def _child(config_dict: dict | None, run_dir: str | None, resume: str | None, paused: bool,
+           events: Any, commands: Any) -> None:
+    """The child process: build the trainer, serve the control channel, train."""
+    control = Control(paused=paused)
+    forwarder = Forwarder([], events)
+    try:
+        config = None if config_dict is None else Config.from_dict(config_dict)
+        trainer = build_trainer(config, run_dir, resume, forwarder, control)
+    except DnperError as err:
+        events.put(Failed(str(err)))
+        return
+
+    def serve() -> None:
+        actions = {"pause": control.pause, "resume": control.resume, "step": control.step,
+                   "checkpoint": control.request_checkpoint, "stop": control.stop}
+        while True:
+            command = commands.get()
+            actions[command]()
+            if command == "stop":
+                return
+
+    threading.Thread(target=serve, daemon=True).start()
+    _train(trainer, events)
+
+
+class ProcessSession:
+    """Training in a child process: the UI and the training each get a core, no shared GIL."""
+
+    backend = "process"
+
+    def __init__(self, config: Config | None = None, run_dir: str | None = None, resume: str | None = None,
+                 paused: bool = False) -> None:
+        ctx = mp.get_context("spawn")
+        self.events = ctx.Queue()
+        self._commands = ctx.Queue()
+        self._paused = paused
+        self._process = ctx.Process(
+            target=_child, name="dnper-training", daemon=True,
+            args=(None if config is None else config.to_dict(), run_dir, resume, paused, self.events, self._commands),
+        )
+        self.control = _RemoteControl(self._commands, paused)
+
+    def start(self) -> None:
+        self._process.start()
+
+    def pause(self) -> None:
+        self.control.pause()
+
+    def resume(self) -> None:
+        self.control.resume()
+
+    def step(self) -> None:
+        self.control.step()
+
+    def checkpoint(self) -> None:
+        self.control.request_checkpoint()
+
+    def stop(self) -> None:
+        self.control.stop()
+
+    def join(self, timeout: float | None = None) -> bool:
+        self._process.join(timeout)
+        return not self._process.is_alive()
+
+    @property
+    def alive(self) -> bool:
+        return self._process.is_alive()
+
+    def poll(self) -> list[Any]:
+        items = []
+        while True:
+            try:
+                items.append(self.events.get_nowait())
+            except queue.Empty:
+                return items
+
+
+class _RemoteControl:
+    """The UI side of a child's control channel; mirrors the state the UI shows."""
+
+    def __init__(self, commands: Any, paused: bool) -> None:
+        self._commands = commands
+        self.state = "paused" if paused else "running"
+        self.stop_requested = False
+
+    @property
+    def paused(self) -> bool:
+        return self.state == "paused"
+
+    def pause(self) -> None:
+        self.state = "paused"
+        self._commands.put("pause")
+
+    def resume(self) -> None:
+        self.state = "running"
+        self._commands.put("resume")
+
+    def step(self) -> None:
+        if self.state == "paused":
+            self.state = "stepping"
+            self._commands.put("step")
+
+    def update_done(self) -> None:
+        if self.state == "stepping":
+            self.state = "paused"
+
+    def request_checkpoint(self) -> None:
+        self._commands.put("checkpoint")
+
+    def stop(self) -> None:
+        self.stop_requested = True
+        self._commands.put("stop")
+
+
+def make_session(backend: str, **kwargs: Any) -> ThreadSession | ProcessSession:
+    if backend == "thread":
+        return ThreadSession(**kwargs)
+    if backend == "process":
+        return ProcessSession(**kwargs)
+    raise ValueError(f"backend must be 'thread' or 'process', got {backend!r}")
+
+
+__all__ = ["BufferSnapshot", "Failed", "ProcessSession", "Started", "ThreadSession", "make_session", "snapshot"]
