@@ -15,6 +15,7 @@ import statistics
 from concurrent.futures import ProcessPoolExecutor
 
 from common import markdown_table, write_results
+
 from dnper_edu import Config, Evaluation, Trainer
 
 
@@ -51,7 +52,8 @@ def main() -> None:
         ])
     table = (f"dnper on Pendulum-v1, seeds {list(seeds)}, {steps} steps: first evaluation step at -200 or "
              "better, and the final evaluation (10 episodes, no noise), by re-sort interval K:\n\n")
-    table += markdown_table(["K (sampler_refresh)", "step reaching -200, per seed", "median", "final return, per seed", "mean"], rows)
+    header = ["K (sampler_refresh)", "step reaching -200, per seed", "median", "final return, per seed", "mean"]
+    table += markdown_table(header, rows)
     write_results("refresh_learning", {"steps": steps, "runs": results}, table, args.quick)
 
 

@@ -189,9 +189,8 @@ def _coerce(f: dataclasses.Field, value: Any) -> Any:
         value = float(value)
         if not math.isfinite(value):
             raise ConfigError(f"{name} must be a finite number, got {value!r}")
-    elif t.startswith("str"):
-        if not isinstance(value, str):
-            raise ConfigError(f"{name} must be {_allowed(f)}, got {value!r}")
+    elif t.startswith("str") and not isinstance(value, str):
+        raise ConfigError(f"{name} must be {_allowed(f)}, got {value!r}")
     if "choices" in m and value not in m["choices"]:
         raise ConfigError(f"{name} must be {_allowed(f)}, got {value!r}")
     bad = (

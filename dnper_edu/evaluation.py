@@ -53,5 +53,6 @@ def load_agent(run_dir: str | Path) -> tuple[Agent, Config, gym.Env]:
     try:
         agent.load_state_dict(state["agent"])
     except (KeyError, RuntimeError) as err:
-        raise CheckpointError(f"{folder.checkpoint_path} does not match this run's networks ({str(err).splitlines()[0][:100]})") from None
+        first = str(err).splitlines()[0][:100]
+        raise CheckpointError(f"{folder.checkpoint_path} does not match this run's networks ({first})") from None
     return agent, config, env

@@ -14,6 +14,7 @@ Shapes: states ``(B, obs_dim)``, actions ``(B, act_dim)``; critics return ``(K, 
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 
@@ -25,7 +26,7 @@ from torch import nn
 def mlp(sizes: Sequence[int]) -> nn.Sequential:
     """A ReLU multilayer perceptron with the given layer widths (no activation after the last)."""
     layers: list[nn.Module] = []
-    for i, (n_in, n_out) in enumerate(zip(sizes[:-1], sizes[1:])):
+    for i, (n_in, n_out) in enumerate(itertools.pairwise(sizes)):
         layers.append(nn.Linear(n_in, n_out))
         if i < len(sizes) - 2:
             layers.append(nn.ReLU())
@@ -99,7 +100,7 @@ class Critics(nn.Module):
         self.act_dim = int(act_dim)
         sizes = [obs_dim + act_dim, *hidden_sizes, 1]
         self.layers = nn.ModuleList(
-            EnsembleLinear(self.n_critics, n_in, n_out) for n_in, n_out in zip(sizes[:-1], sizes[1:])
+            EnsembleLinear(self.n_critics, n_in, n_out) for n_in, n_out in itertools.pairwise(sizes)
         )
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:

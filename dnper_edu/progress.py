@@ -71,6 +71,7 @@ class TrainingProgress:
             rate = (step - self._start_step) / max(1e-9, now - self._start_time)
             self.progress.update(
                 self.task, completed=step, episode=self.trainer.episode,
-                ret=f"{self.last_return:.0f}", eval="-" if self.last_eval != self.last_eval else f"{self.last_eval:.0f}",
+                ret=f"{self.last_return:.0f}",
+                eval="-" if self.last_eval != self.last_eval else f"{self.last_eval:.0f}",
                 sps=f"{rate:.0f}",
             )

@@ -343,7 +343,9 @@ class Trainer:
 
     def evaluate(self) -> Evaluation:
         returns = evaluate(self.agent, self.eval_env, self.config.eval_episodes, self.config.seed)
-        event = Evaluation(self.step, self.episode, float(returns.mean()), float(returns.std()), tuple(returns.tolist()))
+        event = Evaluation(
+            self.step, self.episode, float(returns.mean()), float(returns.std()), tuple(returns.tolist())
+        )
         self.last_eval = event
         self.emit(event)
         return event

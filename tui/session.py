@@ -100,7 +100,8 @@ class Forwarder:
         self.out.put(event)
         now = time.perf_counter()
         urgent = isinstance(event, (UpdateTrace, Finished))
-        if (urgent or (isinstance(event, (UpdateLog, EpisodeEnd)) and now - self._last >= SNAPSHOT_INTERVAL)) and self.trainer_ref:
+        due = isinstance(event, (UpdateLog, EpisodeEnd)) and now - self._last >= SNAPSHOT_INTERVAL
+        if (urgent or due) and self.trainer_ref:
             self._last = now
             self.out.put(snapshot(self.trainer_ref[0]))
 

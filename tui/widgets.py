@@ -172,7 +172,7 @@ class BufferStrip(Static):
                 if value < 0:
                     text.append("·", style="dim")
                 else:
-                    i = int(round(value * (len(LEVELS) - 2))) + 1
+                    i = round(value * (len(LEVELS) - 2)) + 1
                     red, blue = int(60 + 195 * value), int(60 + 195 * (1 - value))
                     text.append(LEVELS[i], style=f"rgb({red},90,{blue})")
         else:
