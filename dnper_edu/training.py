@@ -75,13 +75,21 @@ class Checkpointed:
 
 
 @dataclass(frozen=True)
+class Paused:
+    """The loop is waiting for a resume or a step (sent once each time it starts waiting)."""
+
+    step: int
+    updates: int
+
+
+@dataclass(frozen=True)
 class Finished:
     step: int
     reason: str  # "done" (total_steps reached), "stopped" (asked to stop), "error"
     wall_time: float
 
 
-Event = EpisodeEnd | UpdateLog | UpdateTrace | Evaluation | Checkpointed | Finished
+Event = EpisodeEnd | UpdateLog | UpdateTrace | Evaluation | Checkpointed | Paused | Finished
 Observer = Callable[[Event], None]
 
 
@@ -363,10 +371,16 @@ class Trainer:
         # on exit so that the caller's own numerics are left alone); see docs/performance.md.
         torch.set_flush_denormal(True)
         try:
+            announced = False
             while self.step < end:
-                if control is not None and not control.gate():
-                    reason = "stopped"
-                    break
+                if control is not None:
+                    if control.paused and not announced:
+                        self.emit(Paused(self.step, self.agent.n_updates))
+                        announced = True
+                    if not control.gate():
+                        reason = "stopped"
+                        break
+                    announced = control.paused  # still paused only if a checkpoint request woke the loop
                 if control is not None and control.take_checkpoint_request():
                     self.save_checkpoint()
                     if control.paused:

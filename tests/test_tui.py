@@ -6,7 +6,7 @@ import os
 import numpy as np
 import pytest
 from dnper_tui.app import DnperTui, main
-from dnper_tui.session import ThreadSession
+from dnper_tui.session import ThreadSession, make_session
 from dnper_tui.widgets import STEP_COLUMNS, StepTable
 
 from dnper_edu import Trainer
@@ -32,31 +32,32 @@ def shown_step(app):
     return -1 if snap is None else snap.step
 
 
-def test_header_counts_pause_stops_step_key_is_one_update_quit_checkpoints(tmp_path):
-    session = ThreadSession(config=small(), run_dir=str(tmp_path / "run"))
+@pytest.mark.parametrize("backend", ["process", "thread"])
+def test_header_counts_pause_stops_step_key_is_one_update_quit_checkpoints(tmp_path, backend):
+    session = make_session(backend, config=small(), run_dir=str(tmp_path / "run"))
     app = DnperTui(session)
+    seen = {}
 
     async def scenario():
         async with app.run_test(size=(120, 40)) as pilot:
-            await wait_for(pilot, lambda: shown_step(app) > 300)
+            await wait_for(pilot, lambda: shown_step(app) > 300, timeout=60)
             first = shown_step(app)
             await wait_for(pilot, lambda: shown_step(app) > first)  # the header keeps counting
             assert "RUNNING" in str(app.query_one("#status").render())
 
             await pilot.press("space")
-            await wait_for(pilot, lambda: session.control.state == "paused")
-            await pilot.pause(0.6)
-            frozen = session.trainer.step
-            await pilot.pause(0.8)
-            assert session.trainer.step == frozen  # pause stops the step counter
+            await wait_for(pilot, lambda: app.model.paused_at is not None)
+            frozen, updates = app.model.paused_at
+            seen["frozen"] = frozen
+            await pilot.pause(1.0)
+            assert shown_step(app) == frozen  # pause stops the step counter
             assert "PAUSED" in str(app.query_one("#status").render())
 
-            updates = session.trainer.agent.n_updates
             await pilot.press("n")
             await wait_for(pilot, lambda: app.model.trace is not None and app.model.trace["update"] == updates + 1)
+            await wait_for(pilot, lambda: app.model.paused_at == (frozen + 1, updates + 1))
             await pilot.pause(0.6)
-            assert session.trainer.agent.n_updates == updates + 1  # exactly one update
-            assert session.trainer.step == frozen + 1
+            assert app.model.paused_at == (frozen + 1, updates + 1)  # exactly one update, one env step
             await pilot.press("3")
             await pilot.pause(0.3)
             table = app.query_one(StepTable)
@@ -77,7 +78,7 @@ def test_header_counts_pause_stops_step_key_is_one_update_quit_checkpoints(tmp_p
     asyncio.run(scenario())
     assert session.join(timeout=5) and not session.alive  # the worker ended
     state = load_checkpoint(tmp_path / "run" / "checkpoint.pt")
-    assert state["counters"]["step"] == session.trainer.step
+    assert state["counters"]["step"] == seen["frozen"] + 1
 
 
 def test_resizing_and_small_terminals_do_not_crash():

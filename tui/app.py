@@ -29,7 +29,7 @@ from dnper_edu.cli import OneLineParser, add_config_options, config_from_args, d
 from dnper_edu.envs import make_env
 from dnper_edu.errors import DnperError
 from dnper_edu.runs import RunDir
-from dnper_edu.training import Checkpointed, EpisodeEnd, Evaluation, Finished, UpdateLog, UpdateTrace
+from dnper_edu.training import Checkpointed, EpisodeEnd, Evaluation, Finished, Paused, UpdateLog, UpdateTrace
 
 from .session import BufferSnapshot, Failed, Started, make_session
 from .widgets import (
@@ -61,6 +61,7 @@ class Model:
         self.finished: Finished | None = None
         self.failed: str | None = None
         self.checkpoint: Checkpointed | None = None
+        self.paused_at: tuple[int, int] | None = None  # (step, updates) where the loop last paused
         self.best = float("-inf")
         self._rate: deque[tuple[float, int]] = deque(maxlen=12)
 
@@ -83,6 +84,8 @@ class Model:
             self._rate.append((item.wall_time, item.step))
         elif isinstance(item, Checkpointed):
             self.checkpoint = item
+        elif isinstance(item, Paused):
+            self.paused_at = (item.step, item.updates)
         elif isinstance(item, Finished):
             self.finished = item
         elif isinstance(item, Failed):
@@ -100,13 +103,14 @@ class DnperTui(App):
 
     CSS_PATH = "app.tcss"
     TITLE = "dnper-tui"
+    ENABLE_COMMAND_PALETTE = False
     BINDINGS = [
-        Binding("space", "toggle_pause", "pause/resume"),
-        Binding("n", "step", "one update"),
-        Binding("c", "checkpoint", "checkpoint"),
-        Binding("1", "tab('training')", "training"),
+        Binding("space", "toggle_pause", "pause"),
+        Binding("n", "step", "1 update"),
+        Binding("c", "checkpoint", "save"),
+        Binding("1", "tab('training')", "train"),
         Binding("2", "tab('buffer')", "buffer"),
-        Binding("3", "tab('step')", "step table"),
+        Binding("3", "tab('step')", "step"),
         Binding("q", "quit_training", "quit"),
     ]
 
@@ -250,19 +254,23 @@ class DnperTui(App):
         best = f"{m.best:.0f}" if m.returns else "-"
         style = {"running": "bold green", "paused": "bold yellow", "stepping": "bold cyan", "done": "bold blue",
                  "error": "bold red"}.get(state, "bold magenta")
-        text = Text()
+        width = max(40, self.size.width - 2)
+        text = Text(no_wrap=True, overflow="ellipsis")
         text.append(f"{m.meta.algo} ", style="bold")
-        text.append(f"{m.meta.env_id}  seed {m.meta.seed}  step {step:,}/{m.meta.total_steps:,}  ep {episode}  ")
-        text.append(f"last {last}  best {best}  ")
-        text.append(f"{rate:.0f} steps/s" if rate else "- steps/s")
-        text.append(f"  ETA {eta}  ")
+        text.append(f"{m.meta.env_id}  seed {m.meta.seed}  ")
         text.append(state.upper(), style=style)
-        text.append("\n")
+        text.append(f"  step {step:,}/{m.meta.total_steps:,}  ep {episode}\n")
+        line2 = f"last {last}  best {best}  " + (f"{rate:.0f} steps/s" if rate else "- steps/s") + f"  ETA {eta}"
+        text.append(line2)
         if m.failed:
-            text.append(m.failed, style="red")
+            text.append("  " + m.failed, style="red")
         elif m.meta.run_dir:
-            saved = f"  last checkpoint: step {m.checkpoint.step}" if m.checkpoint else ""
-            text.append(f"run folder {m.meta.run_dir}{saved}", style="dim")
+            saved = f" (saved at step {m.checkpoint.step})" if m.checkpoint else ""
+            folder = f"  {m.meta.run_dir}{saved}"
+            room = width - len(line2)
+            if len(folder) > room:
+                folder = "  …" + folder[-(room - 3):] if room > 10 else ""
+            text.append(folder, style="dim")
         status.update(text)
 
     def _buffer_notes(self) -> Text:
@@ -308,8 +316,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--out", type=Path, default=None, help="run folder (default: runs/ALGO-ENV-sSEED-TIME)")
     parser.add_argument("--resume", type=Path, default=None, metavar="RUN_DIR", help="continue a run")
     parser.add_argument("--paused", action="store_true", help="start paused (press n to step)")
-    parser.add_argument("--backend", choices=("thread", "process"), default="thread",
-                        help="where training runs (measured: see docs/tui.md)")
+    parser.add_argument("--backend", choices=("thread", "process"), default="process",
+                        help="where training runs: a child process (default; measured 1.0x the headless speed, "
+                             "a thread 0.7x: see docs/tui.md)")
     parser.add_argument("--debug", action="store_true", help="show tracebacks instead of one-line errors")
     return parser
 

@@ -23,7 +23,7 @@ import numpy as np
 from dnper_edu import Config, Control, Trainer
 from dnper_edu.errors import DnperError
 from dnper_edu.replay import RankBasedReplay, beta_by_step
-from dnper_edu.training import EpisodeEnd, Event, Finished, UpdateLog, UpdateTrace
+from dnper_edu.training import EpisodeEnd, Event, Finished, Paused, UpdateLog, UpdateTrace
 
 SNAPSHOT_INTERVAL = 0.25  # seconds between buffer snapshots (the UI refreshes at about 4 Hz)
 
@@ -99,7 +99,7 @@ class Forwarder:
     def __call__(self, event: Event) -> None:
         self.out.put(event)
         now = time.perf_counter()
-        urgent = isinstance(event, (UpdateTrace, Finished))
+        urgent = isinstance(event, (UpdateTrace, Paused, Finished))
         due = isinstance(event, (UpdateLog, EpisodeEnd)) and now - self._last >= SNAPSHOT_INTERVAL
         if (urgent or due) and self.trainer_ref:
             self._last = now

@@ -48,7 +48,7 @@ class LossPlot(PlotextPlot):
     def draw(self, updates: Sequence[dict]) -> None:
         plt = self.plt
         plt.clear_data()
-        plt.title("critic loss eq.2 (left), actor eq.4 (right)")
+        plt.title("loss: critic eq.2 | actor eq.4")
         rows = [u for u in updates if u.get("critic_loss") is not None]
         if rows:
             steps = [u["step"] for u in rows]
@@ -65,7 +65,7 @@ class QPlot(PlotextPlot):
     def draw(self, updates: Sequence[dict]) -> None:
         plt = self.plt
         plt.clear_data()
-        plt.title("mean Q1, Q2 (left), |Q1-Q2| (right)")
+        plt.title("mean Q1, Q2 | gap |Q1-Q2|")
         rows = [u for u in updates if u.get("q1_mean") is not None]
         if rows:
             steps = [u["step"] for u in rows]
@@ -153,12 +153,12 @@ class BufferStrip(Static):
             return  # not laid out yet: drawn again on resize
         width = self.size.width - 2
         text = Text()
-        text.append(f"buffer {size}/{capacity} slots, {capacity / width:.0f} per column; ", style="bold")
-        text.append("height = priority rank (taller is sampled more), ")
+        text.append(f"buffer {size:,}/{capacity:,}, {capacity / width:.0f} slots per column: ", style="bold")
+        text.append("taller = higher priority  ")
         text.append("^", style="bold red")
-        text.append(" last batch, ")
+        text.append(" last batch  ")
         text.append("W", style="bold green")
-        text.append(" write position\n")
+        text.append(" write\n")
         columns = np.minimum((np.arange(capacity) * width) // max(1, capacity), width - 1)
         if priorities is not None and size > 0:
             ranks = np.empty(size)
