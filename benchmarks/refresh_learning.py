@@ -15,7 +15,6 @@ import statistics
 from concurrent.futures import ProcessPoolExecutor
 
 from common import markdown_table, write_results
-
 from dnper_edu import Config, Evaluation, Trainer
 
 

@@ -16,8 +16,8 @@ import statistics
 import time
 
 import numpy as np
-from common import markdown_table, write_results
 
+from common import markdown_table, write_results
 from dnper_edu.replay import RankBasedReplay
 
 

@@ -20,8 +20,8 @@ import statistics
 import time
 
 import torch
-from common import markdown_table, write_results
 
+from common import markdown_table, write_results
 from dnper_edu import Config, Trainer
 
 

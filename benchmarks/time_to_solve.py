@@ -111,7 +111,8 @@ def main() -> None:
         for run in runners:
             results.append(run(seed, max_steps, eval_every))
             r = results[-1]
-            print(f"{r['candidate']} seed {seed}: solved={r['solved']} step={r['step']} seconds={r['seconds']}", flush=True)
+            print(f"{r['candidate']} seed {seed}: solved={r['solved']} step={r['step']} seconds={r['seconds']}",
+                  flush=True)
 
     rows, medians = [], {}
     for label in dict.fromkeys(r["candidate"] for r in results):

@@ -22,10 +22,10 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from common import markdown_table, write_results  # noqa: E402
-from dnper_edu import Config, Trainer  # noqa: E402
-from dnper_tui.app import DnperTui  # noqa: E402
-from dnper_tui.session import make_session  # noqa: E402
+from common import markdown_table, write_results
+from dnper_edu import Config, Trainer
+from dnper_tui.app import DnperTui
+from dnper_tui.session import make_session
 
 
 def headless(config: Config, start: int, window: int) -> float:

@@ -30,7 +30,7 @@ import numpy as np
 import torch
 
 from .config import Config
-from .errors import NumericalError
+from .errors import ConfigError, NumericalError
 from .losses import actor_loss, critic_loss
 from .networks import Actor, Critics
 from .priority import dnper_priority, td_priority
@@ -62,6 +62,11 @@ ALGORITHMS: dict[str, AlgoSpec] = {
 
 def resolve_spec(config: Config) -> AlgoSpec:
     """The config's algorithm with its overrides (``replay``, ``priority``, ...) applied."""
+    if config.algo not in ALGORITHMS:
+        raise ConfigError(
+            f"algo {config.algo!r} is not built here: dnper-edu train runs it with Stable-Baselines3 "
+            '(pip install "dnper-edu[compare]"), and it has no update to trace'
+        )
     spec = ALGORITHMS[config.algo]
     changes: dict[str, Any] = {}
     if config.replay is not None:

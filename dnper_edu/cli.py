@@ -97,6 +97,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=None, help="PNG path (default: RUN_DIR/learning_curve.png)")
     p.add_argument("--window", type=int, default=10, help="moving-average window in episodes")
     p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help=argparse.SUPPRESS)
+
+    p = sub.add_parser("compare", help="run a grid of algorithms x environments x seeds (resumable, parallel)")
+    p.add_argument("--algos", default="ddpg,per-ddpg,td3,dnper",
+                   help="comma-separated: ddpg, per-ddpg, td3, dnper, ppo, dnper-no-reward, dnper-actor-q1, "
+                        "dnper-uniform")
+    p.add_argument("--envs", default="Pendulum-v1", help="comma-separated environment ids")
+    p.add_argument("--seeds", default="0-4", help="e.g. 0-4 or 0,1,2")
+    p.add_argument("--total-steps", type=int, default=None, help="steps per cell (default: from the budgets)")
+    p.add_argument("--budgets", type=Path, default=None,
+                   help="JSON: environment id -> settings (total_steps, eval_every, ...); "
+                        "default: the committed reproduction's (experiments/budgets.json)")
+    p.add_argument("--out", type=Path, default=Path("runs/compare"), help="grid folder")
+    p.add_argument("--workers", type=int, default=None, help="parallel cells (default: one per core)")
+    p.add_argument("--backend", choices=("local", "ray"), default="local", help="local process pool or Ray")
+    p.add_argument("--ray-address", default=None, help="Ray cluster address (default: start Ray locally)")
+    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help=argparse.SUPPRESS)
+
+    p = sub.add_parser("report", help="tables like the paper's IV-IX and a Figure 6 per environment")
+    p.add_argument("grid_dir", type=Path)
+    p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help=argparse.SUPPRESS)
     return parser
 
 
@@ -153,6 +174,12 @@ def cmd_train(args: argparse.Namespace) -> int:
     else:
         config = config_from_args(args)
         run_dir = args.out or default_run_dir(config)
+        if config.algo == "ppo":
+            from .sb3 import train_ppo
+
+            train_ppo(config, run_dir)
+            print(f"run folder: {run_dir}   (plot it: {PROG} plot {run_dir})")
+            return 0
         progress = TrainingProgress(disable=args.quiet)
         control = Control()
         trainer = Trainer(config, run_dir, observers=[progress], control=control)
@@ -166,6 +193,8 @@ def cmd_train(args: argparse.Namespace) -> int:
         )
         return stopper.exit_status or 130
     final = result.final_eval
+    if final is None and result.reason == "done":
+        print(f"the run in {run_dir} had already finished its {trainer.config.total_steps} steps")
     if final is not None:
         print(f"final evaluation ({trainer.config.eval_episodes} episodes, no noise): "
               f"{final.mean_return:.1f} +- {final.std_return:.1f}")
@@ -200,7 +229,65 @@ def cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
-COMMANDS = {"train": cmd_train, "eval": cmd_eval, "plot": cmd_plot}
+def cmd_compare(args: argparse.Namespace) -> int:
+    import subprocess
+
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    from .grid import load_budgets, parse_seeds, plan, run_grid, write_grid_file
+
+    if args.workers is not None and args.workers <= 0:
+        raise ConfigError(f"--workers must be a positive integer, got {args.workers}")
+    if args.total_steps is not None and args.total_steps <= 0:
+        raise ConfigError(f"--total-steps must be a positive integer, got {args.total_steps}")
+    variants = [v.strip() for v in args.algos.split(",") if v.strip()]
+    envs = [e.strip() for e in args.envs.split(",") if e.strip()]
+    budgets = load_budgets(args.budgets)
+    from .envs import make_env
+
+    for env_id in envs:
+        make_env(env_id).close()  # an unknown or uninstalled environment fails here, before any work
+    cells = plan(args.out, variants, envs, parse_seeds(args.seeds), budgets, args.total_steps)
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                            cwd=Path(__file__).parent, check=False).stdout.strip()
+    write_grid_file(args.out, {"command": " ".join([PROG, *sys.argv[1:]]), "commit": commit, "algos": variants,
+                               "envs": envs, "seeds": args.seeds, "budgets": {e: budgets.get(e, {}) for e in envs},
+                               "total_steps": args.total_steps})
+    progress = Progress(TextColumn("[bold]cells"), BarColumn(bar_width=24), MofNCompleteColumn(),
+                        TextColumn("{task.fields[running]}"), TimeElapsedColumn(), TimeRemainingColumn(),
+                        console=Console(stderr=True), disable=args.quiet)
+    task = progress.add_task("grid", total=len(cells), running="")
+
+    def on_update(done: int, total: int, running: list[str], result: dict | None) -> None:
+        progress.update(task, completed=done, running=f"running {len(running)}: {', '.join(running)[:60]}")
+        if result is not None and not args.quiet:
+            progress.console.print(f"finished {result['env_id']} {result['variant']} seed {result['seed']}: "
+                                   f"final return {result['final_return']:.1f}")
+
+    with progress:
+        run_grid(cells, workers=args.workers, backend=args.backend, ray_address=args.ray_address,
+                 on_update=on_update)
+    print(f"grid folder: {args.out} ({len(cells)} cells)   (tables and figures: {PROG} report {args.out})")
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from .report import write_report
+
+    path = write_report(args.grid_dir)
+    print(f"wrote {path} (and figures and results.json beside it)")
+    return 0
+
+
+COMMANDS = {"train": cmd_train, "eval": cmd_eval, "plot": cmd_plot, "compare": cmd_compare, "report": cmd_report}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

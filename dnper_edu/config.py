@@ -20,7 +20,7 @@ from typing import Any
 
 from .errors import ConfigError
 
-ALGORITHM_NAMES = ("ddpg", "per-ddpg", "td3", "dnper")
+ALGORITHM_NAMES = ("ddpg", "per-ddpg", "td3", "dnper", "ppo")  # ppo: from Stable-Baselines3
 
 
 def _setting(default: Any, help: str, **rules: Any) -> Any:

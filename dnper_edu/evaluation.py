@@ -47,6 +47,11 @@ def load_agent(run_dir: str | Path) -> tuple[Agent, Config, gym.Env]:
             f"{folder.checkpoint_path} belongs to a {saved.get('algo')} / {saved.get('env_id')} run, "
             f"not to this {config.algo} / {config.env_id} run"
         )
+    if config.algo == "ppo":
+        from .sb3 import load_ppo_agent
+
+        ppo, env = load_ppo_agent(config, state)
+        return ppo, config, env  # type: ignore[return-value]
     env = make_env(config.env_id)
     info = env_info(config.env_id, env)
     agent = Agent(resolve_spec(config), config, info.obs_dim, info.action_low, info.action_high)

@@ -85,7 +85,7 @@ class Paused:
 @dataclass(frozen=True)
 class Finished:
     step: int
-    reason: str  # "done" (total_steps reached), "stopped" (asked to stop), "error"
+    reason: str  # "done" (total_steps reached), "partial" (run(steps=...) ended), "stopped", "error"
     wall_time: float
 
 
@@ -219,6 +219,7 @@ class Trainer:
         self.episode_length = 0
         self.episode_actions: list[np.ndarray] = []
         self.episode_returns: list[float] = []
+        self.episode_end_steps: list[int] = []  # the step at which each episode ended
         self.best_return = -np.inf
         self.last_eval: Evaluation | None = None
         self._elapsed_before = 0.0  # wall time of earlier sessions of this run (resume)
@@ -235,6 +236,8 @@ class Trainer:
         """Continue the run in ``run_dir`` from its last checkpoint (optionally to a new total)."""
         folder = RunDir(run_dir)
         config = folder.config()
+        if config.algo == "ppo":
+            raise CheckpointError(f"{folder.path} is a PPO run (Stable-Baselines3): it cannot be resumed, only redone")
         state = folder.load_checkpoint()
         saved = state.get("config", {})
         for key in ("algo", "env_id"):
@@ -310,6 +313,7 @@ class Trainer:
         if terminated or truncated:
             self.episode += 1
             self.episode_returns.append(self.episode_return)
+            self.episode_end_steps.append(self.step)
             self.best_return = max(self.best_return, self.episode_return)
             self.emit(EpisodeEnd(self.step, self.episode, self.episode_return, self.episode_length, self.wall_time))
             self._reset_episode()
@@ -363,6 +367,8 @@ class Trainer:
         """Train until ``total_steps`` (or for ``steps`` more steps), a stop request, or an error."""
         cfg, control = self.config, self.control
         end = cfg.total_steps if steps is None else min(cfg.total_steps, self.step + steps)
+        if self.step >= cfg.total_steps:  # a finished run (resumed after its final checkpoint): nothing to add
+            return TrainResult(self.step, self.episode, "done", self.last_eval, list(self.episode_returns))
         self._open_logs()
         self._t0 = time.perf_counter() - (self.wall_time - self._elapsed_before)
         reason = "done"
@@ -404,6 +410,8 @@ class Trainer:
         final = None
         if self.step >= cfg.total_steps:
             final = self.evaluate()
+        elif reason == "done":
+            reason = "partial"
         if reason == "stopped" or self.step >= cfg.total_steps:
             self.save_checkpoint()
         self.emit(Finished(self.step, reason, self.wall_time))
@@ -442,6 +450,7 @@ class Trainer:
                 np.asarray(self.episode_actions, dtype=np.float32).reshape(-1, self.info.act_dim)
             ),
             "episode_returns": list(self.episode_returns),
+            "episode_end_steps": list(self.episode_end_steps),
             "log_rows": {name: log.n_rows for name, log in self._logs.items()},
         }
 
@@ -457,6 +466,7 @@ class Trainer:
         self._elapsed_before = float(c["wall_time"])
         self._t0 = time.perf_counter()
         self.episode_returns = [float(r) for r in state["episode_returns"]]
+        self.episode_end_steps = [int(s) for s in state["episode_end_steps"]]
         # bring the environment back to the same point of the same episode by replaying it
         noise_state = self.noise.state_dict()
         self._reset_episode()

@@ -73,3 +73,12 @@ def test_signal_stops_saves_and_says_how_to_resume(tmp_path, sig, status):
     assert 0 < state["counters"]["step"] < 50000
     rows = read_csv(run / "episodes.csv")
     assert len(rows["step"]) == state["log_rows"]["episodes"]  # logs flushed up to the checkpoint
+
+
+def test_resuming_a_finished_run_adds_nothing(tmp_path):
+    run = tmp_path / "run"
+    subprocess.run(cli(*ARGS, "--total-steps", "400", "--out", str(run)), check=True, timeout=300)
+    before = {name: (run / f"{name}.csv").read_text() for name in ("episodes", "updates", "eval")}
+    result = subprocess.run(cli("--resume", str(run)), capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0 and "already finished" in result.stdout
+    assert {name: (run / f"{name}.csv").read_text() for name in before} == before

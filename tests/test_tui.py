@@ -5,12 +5,12 @@ import os
 
 import numpy as np
 import pytest
-from dnper_tui.app import DnperTui, main
-from dnper_tui.session import ThreadSession, make_session
-from dnper_tui.widgets import STEP_COLUMNS, StepTable
 
 from dnper_edu import Trainer
 from dnper_edu.runs import load_checkpoint
+from dnper_tui.app import DnperTui, main
+from dnper_tui.session import ThreadSession, make_session
+from dnper_tui.widgets import STEP_COLUMNS, StepTable
 
 from .conftest import tiny
 

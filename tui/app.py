@@ -86,7 +86,7 @@ class Model:
             self.checkpoint = item
         elif isinstance(item, Paused):
             self.paused_at = (item.step, item.updates)
-        elif isinstance(item, Finished):
+        elif isinstance(item, Finished) and item.reason != "partial":
             self.finished = item
         elif isinstance(item, Failed):
             self.failed = item.message

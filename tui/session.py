@@ -118,20 +118,10 @@ def build_trainer(config: Config | None, run_dir: str | None, resume: str | None
 
 def started_event(trainer: Trainer) -> Started:
     cfg = trainer.config
-    returns = tuple(zip(_episode_steps(trainer), trainer.episode_returns, strict=False))
+    returns = tuple(zip(trainer.episode_end_steps, trainer.episode_returns, strict=True))
     return Started(cfg.algo, cfg.env_id, cfg.seed, cfg.total_steps, trainer.step, trainer.episode,
                    None if trainer.run_dir is None else str(trainer.run_dir.path), cfg.alpha,
                    isinstance(trainer.buffer, RankBasedReplay), returns)
-
-
-def _episode_steps(trainer: Trainer) -> list[int]:
-    """Steps at which past episodes ended (read back from the run folder on resume)."""
-    if trainer.run_dir is None or not trainer.episode_returns:
-        return []
-    from dnper_edu.runs import read_csv
-
-    steps = read_csv(trainer.run_dir.path / "episodes.csv").get("step", np.zeros(0))
-    return [int(s) for s in steps[: len(trainer.episode_returns)]]
 
 
 def _train(trainer: Trainer, out: Any) -> None:

@@ -1,0 +1,110 @@
+r"""What a run achieved, and how the runs of several seeds compare.
+
+Per run (:func:`run_metrics`):
+
+* **final return**: the last deterministic evaluation (10 episodes, no exploration noise);
+* **time to threshold**: the first evaluation at or above the environment's solved score
+  (Pendulum-v1 -200, MountainCarContinuous-v0 90, LunarLanderContinuous-v3 200), as a step and as
+  a training episode; ``None`` means not reached;
+* **convergence time**, the paper's "episode number used for the curve to reach a stable reward
+  value", made precise by :func:`convergence_episode`.
+
+Across seeds (:func:`summarize`): the mean with a 95% bootstrap confidence interval
+(:func:`scipy.stats.bootstrap`, percentile method) and the interquartile mean
+(:func:`scipy.stats.trim_mean` with 25% cut at each end), as Agarwal et al. (2021) recommend for few runs.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from .envs import SOLVED_THRESHOLDS
+from .plots import moving_average
+from .runs import Run
+
+CONVERGENCE_WINDOW = 10  # episodes in the moving average
+CONVERGENCE_TOLERANCE = 0.10  # fraction of the curve's total rise
+
+
+def convergence_episode(
+    returns: Sequence[float], window: int = CONVERGENCE_WINDOW, tolerance: float = CONVERGENCE_TOLERANCE
+) -> int | None:
+    r"""The first episode from which the learning curve stays at its final level.
+
+    With :math:`m_e` the moving average of the training returns over ``window`` episodes, the final
+    level :math:`L` the mean of :math:`m_e` over the last 10% of episodes (at least ``window``), and
+    the band :math:`b = \text{tolerance} \cdot (\max_e m_e - \min_e m_e)`, the convergence episode is
+    the first :math:`e` such that :math:`m_{e'} \ge L - b` for every :math:`e' \ge e`.
+
+    Returns 1-based episode numbers; ``None`` if there are fewer than ``2 * window`` episodes.
+    """
+    r = np.asarray(returns, dtype=np.float64)
+    if r.size < 2 * window:
+        return None
+    m = moving_average(r, window)[window - 1 :]  # full windows only
+    tail = max(window, int(0.1 * r.size))
+    level = m[-tail:].mean()
+    band = tolerance * (m.max() - m.min())
+    below = np.nonzero(m < level - band)[0]
+    first = 0 if below.size == 0 else int(below[-1]) + 1
+    if first >= m.size:
+        return None
+    return first + window  # m[k] ends at episode k + window (1-based)
+
+
+def run_metrics(run: Run, threshold: float | None = None) -> dict[str, Any]:
+    """The numbers of one run folder that the reproduction tables report."""
+    if threshold is None:
+        threshold = SOLVED_THRESHOLDS.get(run.config.env_id)
+    ev, ep = run.eval, run.episodes
+    out: dict[str, Any] = {
+        "env_id": run.config.env_id,
+        "algo": run.config.algo,
+        "seed": run.config.seed,
+        "steps": int(ep["step"][-1]) if ep.get("step", np.zeros(0)).size else 0,
+        "episodes": int(ep["episode"][-1]) if ep.get("episode", np.zeros(0)).size else 0,
+        "wall_time": float(ep["wall_time"][-1]) if ep.get("wall_time", np.zeros(0)).size else math.nan,
+        "final_return": float(ev["mean_return"][-1]) if ev.get("mean_return", np.zeros(0)).size else math.nan,
+        "final_return_std": float(ev["std_return"][-1]) if ev.get("std_return", np.zeros(0)).size else math.nan,
+        "threshold": threshold,
+        "threshold_step": None,
+        "threshold_episode": None,
+    }
+    if threshold is not None and ev.get("mean_return", np.zeros(0)).size:
+        hit = np.nonzero(ev["mean_return"] >= threshold)[0]
+        if hit.size:
+            out["threshold_step"] = int(ev["step"][hit[0]])
+            out["threshold_episode"] = int(ev["episode"][hit[0]])
+    returns = ep.get("return", np.zeros(0))
+    conv = convergence_episode(returns)
+    out["convergence_episode"] = conv
+    out["convergence_step"] = None if conv is None else int(ep["step"][conv - 1])
+    return out
+
+
+def summarize(values: Sequence[float | None], seed: int = 0) -> dict[str, Any]:
+    """Mean, 95% bootstrap CI of the mean, and interquartile mean of per-seed values.
+
+    ``None`` entries (not reached) are counted in ``missing`` and left out of the statistics.
+    """
+    from scipy import stats
+
+    present = np.array([v for v in values if v is not None and not (isinstance(v, float) and math.isnan(v))],
+                       dtype=np.float64)
+    out: dict[str, Any] = {"n": int(present.size), "missing": len(values) - int(present.size),
+                           "mean": math.nan, "ci_low": math.nan, "ci_high": math.nan, "iqm": math.nan}
+    if present.size == 0:
+        return out
+    out["mean"] = float(present.mean())
+    out["iqm"] = float(stats.trim_mean(present, 0.25))
+    if present.size >= 2 and np.ptp(present) > 0:
+        ci = stats.bootstrap((present,), np.mean, confidence_level=0.95, n_resamples=2000,
+                             method="percentile", random_state=np.random.default_rng(seed)).confidence_interval
+        out["ci_low"], out["ci_high"] = float(ci.low), float(ci.high)
+    else:
+        out["ci_low"] = out["ci_high"] = out["mean"]
+    return out

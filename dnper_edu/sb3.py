@@ -1,0 +1,109 @@
+r"""PPO from Stable-Baselines3, written into dnper-edu's run-folder format.
+
+The paper also compares DNPER-DDPG with PPO (Schulman et al., 2017). We do not rebuild PPO: it
+comes from Stable-Baselines3 (the optional ``compare`` extra) with SB3's own defaults, except the
+settings the paper says all its algorithms share (discount factor, hidden sizes). The run folder
+gets the same ``config.json``, ``episodes.csv`` and ``eval.csv`` as any other run (``updates.csv``
+stays empty), and a checkpoint holding only the policy's weights, so that ``dnper-edu eval`` and
+``plot`` work on it and loading it never runs code. A PPO run cannot be resumed half-way.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from .config import Config
+from .envs import make_env
+from .errors import ConfigError
+from .evaluation import evaluate
+from .runs import RunDir
+
+INSTALL_HINT = 'PPO comes from Stable-Baselines3: pip install "dnper-edu[compare]"'
+
+
+def _ppo_class() -> Any:
+    try:
+        from stable_baselines3 import PPO
+    except ImportError:
+        raise ConfigError(INSTALL_HINT) from None
+    return PPO
+
+
+def make_ppo(config: Config, env: Any) -> Any:
+    """SB3 PPO with its defaults, the run's seed, discount factor and hidden sizes."""
+    return _ppo_class()(
+        "MlpPolicy", env, gamma=config.gamma, seed=config.seed, device="cpu", verbose=0,
+        policy_kwargs={"net_arch": list(config.hidden_sizes)},
+    )
+
+
+class PPOAgent:
+    """A trained PPO policy behind the ``act(obs)`` interface that :func:`evaluate` uses."""
+
+    def __init__(self, model: Any) -> None:
+        self.model = model
+
+    def act(self, obs: np.ndarray, noise: np.ndarray | None = None) -> np.ndarray:
+        action, _ = self.model.predict(obs, deterministic=True)
+        return action
+
+
+def train_ppo(config: Config, run_dir: str | Path) -> dict[str, Any]:
+    """Train SB3 PPO for ``config.total_steps``; log episodes and evaluations like the Trainer does."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    folder = RunDir(run_dir)
+    env, eval_env = make_env(config.env_id), make_env(config.env_id)
+    model = make_ppo(config, env)
+    folder.create(config)
+    logs = folder.open_logs()
+    agent = PPOAgent(model)
+    t0 = time.perf_counter()
+    state = {"episode": 0, "ret": 0.0, "length": 0}
+
+    def log_eval(step: int) -> None:
+        returns = evaluate(agent, eval_env, config.eval_episodes, config.seed)
+        logs["eval"].write({"step": step, "episode": state["episode"], "mean_return": float(returns.mean()),
+                            "std_return": float(returns.std())})
+
+    class Logger(BaseCallback):
+        def _on_step(self) -> bool:
+            state["ret"] += float(self.locals["rewards"][0])
+            state["length"] += 1
+            if self.locals["dones"][0]:
+                state["episode"] += 1
+                logs["episodes"].write({"episode": state["episode"], "step": self.num_timesteps,
+                                        "return": state["ret"], "length": state["length"],
+                                        "wall_time": round(time.perf_counter() - t0, 3)})
+                state["ret"], state["length"] = 0.0, 0
+            if config.eval_every and self.num_timesteps % config.eval_every == 0 \
+                    and self.num_timesteps < config.total_steps:
+                log_eval(self.num_timesteps)
+            return True
+
+    torch.set_num_threads(config.threads)
+    model.learn(config.total_steps, callback=Logger())
+    log_eval(config.total_steps)
+    folder.save_checkpoint({
+        "config": config.to_dict(),
+        "ppo_policy": model.policy.state_dict(),
+        "counters": {"step": config.total_steps, "episode": state["episode"],
+                     "wall_time": time.perf_counter() - t0},
+        "log_rows": {name: log.n_rows for name, log in logs.items()},
+    })
+    for log in logs.values():
+        log.close()
+    return {"steps": config.total_steps, "episodes": state["episode"]}
+
+
+def load_ppo_agent(config: Config, state: dict[str, Any]) -> tuple[PPOAgent, Any]:
+    """Rebuild the PPO policy of a run folder from its weights (no SB3 pickle is ever loaded)."""
+    env = make_env(config.env_id)
+    model = make_ppo(config, env)
+    model.policy.load_state_dict(state["ppo_policy"])
+    return PPOAgent(model), env
