@@ -1,0 +1,47 @@
+r"""Helpers the chapters share: quick mode, and Chapter 2's measurement of overestimation.
+
+Quick mode (``DNPER_EDU_QUICK=1``, set by the test suite and the docs build) keeps every cell of a
+chapter but shrinks its budgets: :func:`budget` returns the quick value then.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from .algorithms import Agent
+
+QUICK = os.environ.get("DNPER_EDU_QUICK", "") not in ("", "0")
+
+
+def budget(full: int, quick: int) -> int:
+    """``full`` normally, ``quick`` in quick mode."""
+    return quick if QUICK else full
+
+
+def pendulum_true_q(agent: Agent, obs: np.ndarray, actions: np.ndarray, gamma: float,
+                    horizon: int = 400) -> np.ndarray:
+    r"""Monte-Carlo estimate of :math:`Q^\mu(s, a)` on Pendulum-v1 for each state-action pair.
+
+    From each state (rebuilt from the observation :math:`(\cos\theta, \sin\theta, \dot\theta)`),
+    take action :math:`a`, then follow the deterministic actor :math:`\mu` for ``horizon`` steps
+    without the 200-step time limit (the critic bootstraps through it, so the true value does too),
+    and sum :math:`\gamma^k r_k`. With :math:`\gamma = 0.99` and 400 steps the neglected tail is
+    :math:`\gamma^{400} \approx 2\%` of the return's scale.
+    """
+    from gymnasium.envs.classic_control.pendulum import PendulumEnv
+
+    env = PendulumEnv()
+    env.reset(seed=0)
+    values = np.zeros(len(obs))
+    for i, (o, a) in enumerate(zip(obs, actions, strict=True)):
+        env.state = np.array([np.arctan2(o[1], o[0]), o[2]], dtype=np.float64)
+        total, discount, action = 0.0, 1.0, np.asarray(a, dtype=np.float32)
+        for _ in range(horizon):
+            next_obs, reward, _, _, _ = env.step(action)
+            total += discount * float(reward)
+            discount *= gamma
+            action = agent.act(next_obs)
+        values[i] = total
+    return values
