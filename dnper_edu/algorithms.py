@@ -1,18 +1,16 @@
 r"""DDPG, PER-DDPG, TD3 and DNPER-DDPG, composed of the same pieces.
 
-The four algorithms differ only in a handful of choices, so each is an :class:`AlgoSpec`, and one
-:class:`Agent` performs the update for all of them:
+The four algorithms differ only in a handful of choices, so each is an `AlgoSpec`, and one
+`Agent` performs the update for all of them:
 
-==========  =======  ====================  ======================  ===============  =====  ==============
-algorithm   critics  target                replay, priority        actor maximises  delay  target noise
-==========  =======  ====================  ======================  ===============  =====  ==============
-ddpg        1        eq. 3                 uniform                 :math:`Q`        1      none
-per-ddpg    1        eq. 3                 rank-based, |TD error|  :math:`Q`        1      none
-td3         2        min of twin targets   uniform                 :math:`Q_1`      2      clipped, shared
-dnper       2        eq. 8, 9, 11          rank-based, eq. 14      min(Q1, Q2)      1      eq. 8-9, independent
-==========  =======  ====================  ======================  ===============  =====  ==============
+| algorithm | critics | target | replay, priority | actor maximises | delay | target noise |
+|---|---|---|---|---|---|---|
+| ddpg | 1 | eq. 3 | uniform | $Q$ | 1 | none |
+| per-ddpg | 1 | eq. 3 | rank-based, $\lvert\delta\rvert$ | $Q$ | 1 | none |
+| td3 | 2 | min of twin targets | uniform | $Q_1$ | 2 | clipped, shared |
+| dnper | 2 | eq. 8, 9, 11 | rank-based, eq. 14 | $\min(Q_1, Q_2)$ | 1 | eq. 8-9, independent |
 
-One call of :meth:`Agent.update` is one pass of the inner loop of the paper's Table I: sample a
+One call of `Agent.update` is one pass of the inner loop of the paper's Table I: sample a
 minibatch by priority (eq. 12) with IS weights (eq. 13); compute the targets (eq. 8, 9, 11); the
 TD errors (eq. 10) and new priorities (eq. 14), and write them back; minimise the critic loss
 (eq. 2); follow the policy gradient (eq. 4); soft-update the targets (eq. 5-6).
@@ -112,10 +110,11 @@ class Agent:
     r"""An actor, its critics, their target networks and optimisers, and the update rule.
 
     Args:
-        spec: which algorithm (see :data:`ALGORITHMS`).
-        config: the run's settings (learning rates, :math:`\gamma`, :math:`\tau`, noises, ...).
+        spec: which algorithm (see `ALGORITHMS`).
+        config: the run's settings (learning rates, $\gamma$, $\tau$, noises, ...).
         obs_dim: observation size.
-        action_low, action_high: per-dimension action bounds, shape ``(act_dim,)``.
+        action_low: per-dimension lower action bounds, shape ``(act_dim,)``.
+        action_high: per-dimension upper action bounds, shape ``(act_dim,)``.
     """
 
     def __init__(
@@ -149,7 +148,7 @@ class Agent:
 
     # -- acting -----------------------------------------------------------------------------
     def act(self, obs: np.ndarray, noise: np.ndarray | None = None) -> np.ndarray:
-        r"""Eq. (1): :math:`a_t = \mu(s_t) + \mathcal{N}_t`, clipped to the bounds.
+        r"""Eq. (1): $a_t = \mu(s_t) + \mathcal{N}_t$, clipped to the bounds.
 
         ``noise`` is in the normalised space (units of the action half-range); ``None`` gives the
         deterministic policy used for evaluation.
@@ -243,7 +242,7 @@ class Agent:
 
     @torch.no_grad()
     def q_values(self, obs: np.ndarray, action: np.ndarray) -> np.ndarray:
-        """:math:`Q_i(s, a)` of every critic for arrays of states and actions, shape ``(K, N)``."""
+        """$Q_i(s, a)$ of every critic for arrays of states and actions, shape ``(K, N)``."""
         return self.critics(
             torch.as_tensor(obs, dtype=torch.float32), torch.as_tensor(action, dtype=torch.float32)
         ).numpy()

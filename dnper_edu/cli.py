@@ -1,7 +1,7 @@
 r"""``dnper-edu``: train, evaluate, plot (and, with the reproduction tools, compare and report).
 
-A thin layer over the Python API: it turns options into a :class:`~dnper_edu.config.Config`,
-runs the :class:`~dnper_edu.training.Trainer` with a rich progress bar, and turns every user
+A thin layer over the Python API: it turns options into a `dnper_edu.config.Config`,
+runs the `dnper_edu.training.Trainer` with a rich progress bar, and turns every user
 error into one line on stderr and a non-zero exit (``--debug`` shows the traceback instead).
 """
 
@@ -43,7 +43,7 @@ def add_config_options(parser: argparse.ArgumentParser) -> None:
 
 
 def config_from_args(args: argparse.Namespace, base: dict[str, Any] | None = None) -> Config:
-    """Settings from --config, then from the options; every value is checked by :class:`Config`."""
+    """Settings from --config, then from the options; every value is checked by `Config`."""
     values: dict[str, Any] = dict(base or {})
     if getattr(args, "config", None) is not None:
         values.update(Config.load(args.config).to_dict())

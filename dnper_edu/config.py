@@ -1,12 +1,12 @@
 r"""One dataclass holds every setting of a run.
 
 Defaults follow the paper's Section IV.B where it gives a value (buffer 10 000, batch 64,
-:math:`\gamma = 0.99`, actor lr :math:`5\cdot10^{-4}`, critic lr :math:`10^{-3}`,
-:math:`\tau = 0.005`, OU noise). What it leaves open was chosen by measurement; the field's help
+$\gamma = 0.99$, actor lr $5\cdot10^{-4}$, critic lr $10^{-3}$,
+$\tau = 0.005$, OU noise). What it leaves open was chosen by measurement; the field's help
 says so, and ``docs/paper-notes.md`` gives the numbers.
 
 Construction validates every field: a wrong type or an out-of-range value raises
-:class:`~dnper_edu.errors.ConfigError` with one line naming the field and what is allowed.
+`dnper_edu.errors.ConfigError` with one line naming the field and what is allowed.
 """
 
 from __future__ import annotations

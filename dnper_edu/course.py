@@ -1,7 +1,7 @@
 r"""Helpers the chapters share: quick mode, and Chapter 2's measurement of overestimation.
 
 Quick mode (``DNPER_EDU_QUICK=1``, set by the test suite and the docs build) keeps every cell of a
-chapter but shrinks its budgets: :func:`budget` returns the quick value then.
+chapter but shrinks its budgets: `budget` returns the quick value then.
 """
 
 from __future__ import annotations
@@ -22,13 +22,13 @@ def budget(full: int, quick: int) -> int:
 
 def pendulum_true_q(agent: Agent, obs: np.ndarray, actions: np.ndarray, gamma: float,
                     horizon: int = 400) -> np.ndarray:
-    r"""Monte-Carlo estimate of :math:`Q^\mu(s, a)` on Pendulum-v1 for each state-action pair.
+    r"""Monte-Carlo estimate of $Q^\mu(s, a)$ on Pendulum-v1 for each state-action pair.
 
-    From each state (rebuilt from the observation :math:`(\cos\theta, \sin\theta, \dot\theta)`),
-    take action :math:`a`, then follow the deterministic actor :math:`\mu` for ``horizon`` steps
+    From each state (rebuilt from the observation $(\cos\theta, \sin\theta, \dot\theta)$),
+    take action $a$, then follow the deterministic actor $\mu$ for ``horizon`` steps
     without the 200-step time limit (the critic bootstraps through it, so the true value does too),
-    and sum :math:`\gamma^k r_k`. With :math:`\gamma = 0.99` and 400 steps the neglected tail is
-    :math:`\gamma^{400} \approx 2\%` of the return's scale.
+    and sum $\gamma^k r_k$. With $\gamma = 0.99$ and 400 steps the neglected tail is
+    $\gamma^{400} \approx 2\%$ of the return's scale.
     """
     from gymnasium.envs.classic_control.pendulum import PendulumEnv
 

@@ -1,6 +1,6 @@
 r"""Creating and checking the environment.
 
-DNPER-DDPG needs a continuous action space (a bounded :class:`gymnasium.spaces.Box`) and a flat
+DNPER-DDPG needs a continuous action space (a bounded `gymnasium.spaces.Box`) and a flat
 vector observation. Anything else is refused with one line that says why and what to do.
 
 The paper's environments were renamed by gymnasium 1.x: ``Pendulum-v0`` is ``Pendulum-v1`` and

@@ -1,7 +1,7 @@
 r"""User-facing errors.
 
 Every mistake a user can make (a bad setting, an environment we cannot train on, a broken
-checkpoint) raises a :class:`DnperError` subclass whose message is one line naming the setting
+checkpoint) raises a `DnperError` subclass whose message is one line naming the setting
 and what is allowed. The CLI and the terminal app print that line and exit non-zero; they only
 show a traceback with ``--debug``.
 """

@@ -1,4 +1,4 @@
-r"""Deterministic evaluation: the actor :math:`\mu(s)` without exploration noise.
+r"""Deterministic evaluation: the actor $\mu(s)$ without exploration noise.
 
 Every evaluation of a run starts its episodes from the same states (seeds derived from the run's
 seed), so that successive evaluation points differ only by what the agent learnt.

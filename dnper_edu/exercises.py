@@ -54,7 +54,7 @@ def check_soft_update(fn: Callable[[list[torch.Tensor], list[torch.Tensor], floa
 
 
 def check_td_target(fn: Callable[..., torch.Tensor]) -> bool:
-    r"""``fn(reward, q_next, terminated, gamma)`` returns :math:`y_i`, shape ``(K, B)`` (eq. 3, 8-9)."""
+    r"""``fn(reward, q_next, terminated, gamma)`` returns $y_i$, shape ``(K, B)`` (eq. 3, 8-9)."""
     g = torch.Generator().manual_seed(1)
     r, q_next = torch.randn(6, generator=g), torch.randn(2, 6, generator=g)
     d = torch.tensor([0.0, 1.0, 0.0, 0.0, 1.0, 0.0])
@@ -69,7 +69,7 @@ def check_clipped_target(fn: Callable[[torch.Tensor], torch.Tensor]) -> bool:
 
 
 def check_td_error(fn: Callable[[torch.Tensor, torch.Tensor], torch.Tensor]) -> bool:
-    r"""``fn(y, q)``, both ``(K, B)``, returns :math:`\delta`, shape ``(B,)`` (eq. 10)."""
+    r"""``fn(y, q)``, both ``(K, B)``, returns $\delta$, shape ``(B,)`` (eq. 10)."""
     g = torch.Generator().manual_seed(3)
     y, q = torch.randn(2, 5, generator=g), torch.randn(2, 5, generator=g)
     return _close(fn(y, q), td_error(y, q), "summed TD error (eq. 10)",
@@ -85,7 +85,7 @@ def check_dnper_priority(fn: Callable[[torch.Tensor, torch.Tensor, float], torch
 
 
 def check_rank_probabilities(fn: Callable[[int, float], np.ndarray]) -> bool:
-    r"""``fn(n, alpha)`` returns :math:`P` of ranks 1..n, shape ``(n,)`` (eq. 12, Schaul's form)."""
+    r"""``fn(n, alpha)`` returns $P$ of ranks 1..n, shape ``(n,)`` (eq. 12, Schaul's form)."""
     ok = _close(fn(3, 1.0), [6 / 11, 3 / 11, 2 / 11], "eq. 12 by hand (n = 3, alpha = 1)",
                 "D_j = 1 / rank(j); P(j) = D_j^alpha / sum_k D_k^alpha")
     return ok and _close(fn(500, 0.7), rank_probabilities(500, 0.7), "eq. 12 (n = 500, alpha = 0.7)",
@@ -100,7 +100,7 @@ def check_importance_weights(fn: Callable[[np.ndarray, int, float], np.ndarray])
 
 
 def check_beta_schedule(fn: Callable[[int, int, float], float]) -> bool:
-    r"""``fn(step, total_steps, beta0)`` anneals :math:`\beta` linearly from beta0 to 1."""
+    r"""``fn(step, total_steps, beta0)`` anneals $\beta$ linearly from beta0 to 1."""
     steps = [0, 250, 500, 1000, 2000]
     return _close([fn(s, 1000, 0.4) for s in steps], [beta_by_step(s, 1000, 0.4) for s in steps],
                   "beta annealing", "linear from beta0 at step 0 to 1 at total_steps, then stays at 1")

@@ -14,8 +14,8 @@ e.g. on a shared file system).
 
 Variants beyond the five algorithms take the paper's two ideas apart (ablations):
 
-* ``dnper-no-reward``: eq. 14 without the reward, :math:`p = \delta + \varepsilon`;
-* ``dnper-actor-q1``: the actor maximises :math:`Q_1` instead of :math:`\min(Q_1, Q_2)`;
+* ``dnper-no-reward``: eq. 14 without the reward, $p = \delta + \varepsilon$;
+* ``dnper-actor-q1``: the actor maximises $Q_1$ instead of $\min(Q_1, Q_2)$;
 * ``dnper-uniform``: twin critics and independent target noises, uniform replay.
 """
 

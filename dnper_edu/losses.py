@@ -1,17 +1,18 @@
 r"""The two losses of the actor-critic update.
 
-* :func:`critic_loss`, eq. (2) with the importance-sampling weights of eq. (13):
+* `critic_loss`, eq. (2) with the importance-sampling weights of eq. (13):
 
-  .. math::
-      L(\theta^Q) = \frac{1}{M} \sum_j W_j \sum_{i=1}^{K} \big(y_j - Q_i(s_j, a_j)\big)^2
+  $$
+  L(\theta^Q) = \frac{1}{M} \sum_j W_j \sum_{i=1}^{K} \big(y_j - Q_i(s_j, a_j)\big)^2
+  $$
 
-  With uniform replay every :math:`W_j = 1` and this is eq. (2) exactly (summed over the
-  :math:`K` critics, each regressed on the same target :math:`y` of eq. 3 or eq. 11).
+  With uniform replay every $W_j = 1$ and this is eq. (2) exactly (summed over the
+  $K$ critics, each regressed on the same target $y$ of eq. 3 or eq. 11).
 
-* :func:`actor_loss`, the deterministic policy gradient of eq. (4), written as a loss to
-  minimise: :math:`-\frac{1}{M}\sum_j Q_\pi(s_j, \mu(s_j))`, where :math:`Q_\pi` is
-  :math:`Q_1` (DDPG, TD3) or :math:`\min(Q_1, Q_2)` (DNPER-DDPG, as its abstract says).
-  Autograd applies the chain rule of eq. (4): :math:`\nabla_a Q \, \nabla_{\theta^\mu} \mu`.
+* `actor_loss`, the deterministic policy gradient of eq. (4), written as a loss to
+  minimise: $-\frac{1}{M}\sum_j Q_\pi(s_j, \mu(s_j))$, where $Q_\pi$ is
+  $Q_1$ (DDPG, TD3) or $\min(Q_1, Q_2)$ (DNPER-DDPG, as its abstract says).
+  Autograd applies the chain rule of eq. (4): $\nabla_a Q \, \nabla_{\theta^\mu} \mu$.
 """
 
 from __future__ import annotations
@@ -20,12 +21,12 @@ import torch
 
 
 def critic_loss(q: torch.Tensor, y: torch.Tensor, weights: torch.Tensor | None = None) -> torch.Tensor:
-    r"""Eq. (2), importance-weighted: :math:`\frac{1}{M}\sum_j W_j \sum_i (y_j - Q_i(s_j,a_j))^2`.
+    r"""Eq. (2), importance-weighted: $\frac{1}{M}\sum_j W_j \sum_i (y_j - Q_i(s_j,a_j))^2$.
 
     Args:
-        q: :math:`Q_i(s_j, a_j)`, shape ``(K, B)``.
-        y: the shared target :math:`y_j` (no gradient), shape ``(B,)``.
-        weights: :math:`W_j` of eq. (13), shape ``(B,)``; ``None`` means all ones.
+        q: $Q_i(s_j, a_j)$, shape ``(K, B)``.
+        y: the shared target $y_j$ (no gradient), shape ``(B,)``.
+        weights: $W_j$ of eq. (13), shape ``(B,)``; ``None`` means all ones.
 
     Returns:
         A scalar tensor.
@@ -39,12 +40,12 @@ def critic_loss(q: torch.Tensor, y: torch.Tensor, weights: torch.Tensor | None =
 
 
 def actor_loss(q_pi: torch.Tensor, objective: str) -> torch.Tensor:
-    r"""Eq. (4) as a loss: :math:`-\frac{1}{M}\sum_j Q_\pi(s_j, \mu(s_j))`.
+    r"""Eq. (4) as a loss: $-\frac{1}{M}\sum_j Q_\pi(s_j, \mu(s_j))$.
 
     Args:
-        q_pi: :math:`Q_i(s_j, \mu(s_j))` for every critic, shape ``(K, B)``.
-        objective: ``"min"`` to maximise :math:`\min_i Q_i` (DNPER-DDPG), ``"q1"`` to maximise
-            :math:`Q_1` alone (DDPG, TD3).
+        q_pi: $Q_i(s_j, \mu(s_j))$ for every critic, shape ``(K, B)``.
+        objective: ``"min"`` to maximise $\min_i Q_i$ (DNPER-DDPG), ``"q1"`` to maximise
+            $Q_1$ alone (DDPG, TD3).
     """
     assert q_pi.ndim == 2, f"q_pi must be (K, B), got {tuple(q_pi.shape)}"
     if objective == "min":

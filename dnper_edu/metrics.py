@@ -1,17 +1,17 @@
 r"""What a run achieved, and how the runs of several seeds compare.
 
-Per run (:func:`run_metrics`):
+Per run (`run_metrics`):
 
 * **final return**: the last deterministic evaluation (10 episodes, no exploration noise);
 * **time to threshold**: the first evaluation at or above the environment's solved score
   (Pendulum-v1 -200, MountainCarContinuous-v0 90, LunarLanderContinuous-v3 200), as a step and as
   a training episode; ``None`` means not reached;
 * **convergence time**, the paper's "episode number used for the curve to reach a stable reward
-  value", made precise by :func:`convergence_episode`.
+  value", made precise by `convergence_episode`.
 
-Across seeds (:func:`summarize`): the mean with a 95% bootstrap confidence interval
-(:func:`scipy.stats.bootstrap`, percentile method) and the interquartile mean
-(:func:`scipy.stats.trim_mean` with 25% cut at each end), as Agarwal et al. (2021) recommend for few runs.
+Across seeds (`summarize`): the mean with a 95% bootstrap confidence interval
+(`scipy.stats.bootstrap`, percentile method) and the interquartile mean
+(`scipy.stats.trim_mean` with 25% cut at each end), as Agarwal et al. (2021) recommend for few runs.
 """
 
 from __future__ import annotations
@@ -35,10 +35,10 @@ def convergence_episode(
 ) -> int | None:
     r"""The first episode from which the learning curve stays at its final level.
 
-    With :math:`m_e` the moving average of the training returns over ``window`` episodes, the final
-    level :math:`L` the mean of :math:`m_e` over the last 10% of episodes (at least ``window``), and
-    the band :math:`b = \text{tolerance} \cdot (\max_e m_e - \min_e m_e)`, the convergence episode is
-    the first :math:`e` such that :math:`m_{e'} \ge L - b` for every :math:`e' \ge e`.
+    With $m_e$ the moving average of the training returns over ``window`` episodes, the final
+    level $L$ the mean of $m_e$ over the last 10% of episodes (at least ``window``), and
+    the band $b = \text{tolerance} \cdot (\max_e m_e - \min_e m_e)$, the convergence episode is
+    the first $e$ such that $m_{e'} \ge L - b$ for every $e' \ge e$.
 
     Returns 1-based episode numbers; ``None`` if there are fewer than ``2 * window`` episodes.
     """

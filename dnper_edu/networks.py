@@ -1,12 +1,12 @@
-r"""The function approximators: the actor :math:`\mu(s \mid \theta^\mu)` and the critics
-:math:`Q_i(s, a \mid \theta^{Q_i})`.
+r"""The function approximators: the actor $\mu(s \mid \theta^\mu)$ and the critics
+$Q_i(s, a \mid \theta^{Q_i})$.
 
-* :class:`Actor` maps a state to an action inside the environment's box, **per dimension**:
-  :math:`\mu(s) = c + h \odot \tanh(f_\theta(s))` with centre :math:`c = (high + low)/2` and
-  half-range :math:`h = (high - low)/2` taken separately for every action dimension.
-* :class:`Critics` holds :math:`K` critics (``K = 1`` for DDPG and PER-DDPG, ``K = 2`` for the
+* `Actor` maps a state to an action inside the environment's box, **per dimension**:
+  $\mu(s) = c + h \odot \tanh(f_\theta(s))$ with centre $c = (high + low)/2$ and
+  half-range $h = (high - low)/2$ taken separately for every action dimension.
+* `Critics` holds $K$ critics (``K = 1`` for DDPG and PER-DDPG, ``K = 2`` for the
   twin critics of TD3 and DNPER-DDPG, Section III.A). They are independent networks with their
-  own initial weights, stored as stacked weight tensors so that all :math:`K` are evaluated by
+  own initial weights, stored as stacked weight tensors so that all $K$ are evaluated by
   one batched matrix product: one module, one optimiser, one soft update.
 
 Shapes: states ``(B, obs_dim)``, actions ``(B, act_dim)``; critics return ``(K, B)``.
@@ -34,7 +34,7 @@ def mlp(sizes: Sequence[int]) -> nn.Sequential:
 
 
 class Actor(nn.Module):
-    r"""Deterministic policy :math:`\mu(s \mid \theta^\mu)` with tanh output scaled per dimension.
+    r"""Deterministic policy $\mu(s \mid \theta^\mu)$ with tanh output scaled per dimension.
 
     Args:
         obs_dim: size of the flat observation.
@@ -60,15 +60,15 @@ class Actor(nn.Module):
         self.register_buffer("action_bias", (high + low) / 2.0)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        r""":math:`\mu(s) = c + h \odot \tanh(f_\theta(s))`, shape ``(B, act_dim)``."""
+        r"""$\mu(s) = c + h \odot \tanh(f_\theta(s))$, shape ``(B, act_dim)``."""
         return self.action_bias + self.action_scale * torch.tanh(self.net(obs))
 
 
 class EnsembleLinear(nn.Module):
-    r"""``K`` independent linear layers applied at once: :math:`x_k W_k + b_k` for every member.
+    r"""``K`` independent linear layers applied at once: $x_k W_k + b_k$ for every member.
 
     Input ``(K, B, n_in)``, output ``(K, B, n_out)``. Each member is initialised like
-    :class:`torch.nn.Linear` (uniform in :math:`\pm 1/\sqrt{n_{in}}`), independently.
+    `torch.nn.Linear` (uniform in $\pm 1/\sqrt{n_{in}}$), independently.
     """
 
     def __init__(self, k: int, n_in: int, n_out: int) -> None:
@@ -82,12 +82,12 @@ class EnsembleLinear(nn.Module):
 
 
 class Critics(nn.Module):
-    r""":math:`K` action-value networks :math:`Q_1, \dots, Q_K`, evaluated together.
+    r"""$K$ action-value networks $Q_1, \dots, Q_K$, evaluated together.
 
     Args:
         obs_dim: size of the flat observation.
         act_dim: number of action dimensions.
-        n_critics: :math:`K` (1 for DDPG / PER-DDPG, 2 for TD3 / DNPER-DDPG).
+        n_critics: $K$ (1 for DDPG / PER-DDPG, 2 for TD3 / DNPER-DDPG).
         hidden_sizes: widths of the hidden layers of every critic.
     """
 
@@ -104,7 +104,7 @@ class Critics(nn.Module):
         )
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        r"""All :math:`Q_i(s, a)` at once.
+        r"""All $Q_i(s, a)$ at once.
 
         Args:
             obs: states, ``(B, obs_dim)``.
@@ -113,7 +113,7 @@ class Critics(nn.Module):
                 for each critic).
 
         Returns:
-            ``(K, B)``: row ``i`` is :math:`Q_{i+1}(s, a)`.
+            ``(K, B)``: row ``i`` is $Q_{i+1}(s, a)$.
         """
         k, batch = self.n_critics, obs.shape[0]
         assert obs.shape == (batch, self.obs_dim), f"obs must be (B, {self.obs_dim}), got {tuple(obs.shape)}"

@@ -1,21 +1,23 @@
-r"""Exploration noise :math:`\mathcal{N}_t` of eq. (1).
+r"""Exploration noise $\mathcal{N}_t$ of eq. (1).
 
 The behaviour policy adds noise to the deterministic actor,
 
-.. math::
-    a_t = \mu(s_t \mid \theta^\mu) + \mathcal{N}_t \qquad (1)
+$$
+a_t = \mu(s_t \mid \theta^\mu) + \mathcal{N}_t \qquad (1)
+$$
 
 The paper uses Ornstein-Uhlenbeck (OU) noise, following Lillicrap et al. (2016): a
 mean-reverting random walk whose successive values are correlated, which helps inertial systems
 such as the pendulum or the mountain car to commit to a direction for a while:
 
-.. math::
-    x_{t+1} = x_t + \theta (\mu - x_t)\,\mathrm{d}t + \sigma \sqrt{\mathrm{d}t}\;\varepsilon_t,
-    \qquad \varepsilon_t \sim \mathcal{N}(0, I).
+$$
+x_{t+1} = x_t + \theta (\mu - x_t)\,\mathrm{d}t + \sigma \sqrt{\mathrm{d}t}\;\varepsilon_t,
+\qquad \varepsilon_t \sim \mathcal{N}(0, I).
+$$
 
-Gaussian noise (independent :math:`\sigma\varepsilon_t` every step) is the common modern
+Gaussian noise (independent $\sigma\varepsilon_t$ every step) is the common modern
 alternative (TD3, RL Baselines3 Zoo). Both work per action dimension and in the actor's
-*normalised* action space :math:`[-1, 1]^d`; the agent scales them to the environment's bounds.
+*normalised* action space $[-1, 1]^d$; the agent scales them to the environment's bounds.
 """
 
 from __future__ import annotations
@@ -27,15 +29,15 @@ class OrnsteinUhlenbeckNoise:
     r"""Ornstein-Uhlenbeck process, one independent process per action dimension.
 
     Args:
-        size: number of action dimensions :math:`d`.
-        theta: mean-reversion rate :math:`\theta` (Lillicrap et al.: 0.15).
-        sigma: diffusion scale :math:`\sigma` (Lillicrap et al.: 0.2).
-        dt: time step :math:`\mathrm{d}t`.
-        mu: long-run mean :math:`\mu` (0).
+        size: number of action dimensions $d$.
+        theta: mean-reversion rate $\theta$ (Lillicrap et al.: 0.15).
+        sigma: diffusion scale $\sigma$ (Lillicrap et al.: 0.2).
+        dt: time step $\mathrm{d}t$.
+        mu: long-run mean $\mu$ (0).
         seed: seed of this noise's own random generator.
 
-    Call :meth:`reset` at the start of every episode (the paper's Table I: "Initialize a random
-    noise :math:`N_t`" inside the episode loop).
+    Call `reset` at the start of every episode (the paper's Table I: "Initialize a random
+    noise $N_t$" inside the episode loop).
     """
 
     def __init__(
@@ -56,11 +58,11 @@ class OrnsteinUhlenbeckNoise:
         self.x = np.full(self.size, self.mu)
 
     def reset(self) -> None:
-        r"""Start a new episode: :math:`x_0 = \mu`."""
+        r"""Start a new episode: $x_0 = \mu$."""
         self.x = np.full(self.size, self.mu)
 
     def __call__(self) -> np.ndarray:
-        r"""Advance the process one step and return :math:`x_{t+1}`, shape ``(d,)``."""
+        r"""Advance the process one step and return $x_{t+1}$, shape ``(d,)``."""
         epsilon = self.rng.standard_normal(self.size)
         self.x = (
             self.x + self.theta * (self.mu - self.x) * self.dt + self.sigma * np.sqrt(self.dt) * epsilon
@@ -77,11 +79,11 @@ class OrnsteinUhlenbeckNoise:
 
 
 class GaussianNoise:
-    r"""Independent Gaussian noise :math:`\sigma\varepsilon_t` per step and action dimension.
+    r"""Independent Gaussian noise $\sigma\varepsilon_t$ per step and action dimension.
 
     Args:
-        size: number of action dimensions :math:`d`.
-        sigma: standard deviation :math:`\sigma` in the normalised action space.
+        size: number of action dimensions $d$.
+        sigma: standard deviation $\sigma$ in the normalised action space.
         seed: seed of this noise's own random generator.
     """
 

@@ -5,7 +5,7 @@ one"); ``PAPER[env][table][baseline]`` holds ``(baseline runs, DNPER runs, print
 Convergence times are in episodes, rewards are the "cumulative reward" after training.
 
 Printed values that do not follow from the runs are kept as printed and flagged in
-:data:`ERRATA` (Table VI: DDPG's runs average 1004, not 1192).
+`ERRATA` (Table VI: DDPG's runs average 1004, not 1192).
 """
 
 from __future__ import annotations

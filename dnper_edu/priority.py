@@ -1,19 +1,20 @@
-r"""Priorities of stored transitions: how important is it to replay sample :math:`j`?
+r"""Priorities of stored transitions: how important is it to replay sample $j$?
 
 * PER-DDPG (Schaul et al., 2016, applied to DDPG): the absolute TD error,
-  :math:`p_j = |\delta_j| + \varepsilon` (:func:`td_priority`).
+  $p_j = |\delta_j| + \varepsilon$ (`td_priority`).
 * DNPER-DDPG, eq. (14): the two critics' absolute TD errors *plus the immediate reward*,
 
-  .. math::
-      p = |y_1 - Q_1(s_t, a_t)| + |y_2 - Q_2(s_t, a_t)| + r + \varepsilon
-        = \delta_t + r + \varepsilon \qquad (14)
+  $$
+  p = |y_1 - Q_1(s_t, a_t)| + |y_2 - Q_2(s_t, a_t)| + r + \varepsilon
+  = \delta_t + r + \varepsilon \qquad (14)
+  $$
 
-  (:func:`dnper_priority`; :math:`\delta_t` is eq. 10, computed by
-  :func:`dnper_edu.targets.td_error`). The paper's text calls the reward ":math:`\gamma`" by
-  mistake. The reward is added *raw*: on Pendulum-v1 rewards lie in :math:`[-16.3, 0]` and on
-  LunarLander a crash costs -100, so :math:`p` can be negative. Rank-based replay (eq. 12) only
+  (`dnper_priority`; $\delta_t$ is eq. 10, computed by
+  `dnper_edu.targets.td_error`). The paper's text calls the reward "$\gamma$" by
+  mistake. The reward is added *raw*: on Pendulum-v1 rewards lie in $[-16.3, 0]$ and on
+  LunarLander a crash costs -100, so $p$ can be negative. Rank-based replay (eq. 12) only
   uses the *order* of the priorities, so negative values are harmless; but the same fact means
-  :math:`\varepsilon` has no effect at all there (adding a constant never changes an order).
+  $\varepsilon$ has no effect at all there (adding a constant never changes an order).
 
 Both return shape ``(B,)`` with no gradient.
 """
@@ -24,23 +25,23 @@ import torch
 
 
 def td_priority(delta: torch.Tensor, eps: float) -> torch.Tensor:
-    r"""PER-DDPG priority :math:`p_j = \delta_j + \varepsilon` with :math:`\delta_j \ge 0` (eq. 10 / |eq. 7|).
+    r"""PER-DDPG priority $p_j = \delta_j + \varepsilon$ with $\delta_j \ge 0$ (eq. 10 / |eq. 7|).
 
     Args:
         delta: absolute TD error, shape ``(B,)``.
-        eps: the small constant :math:`\varepsilon`.
+        eps: the small constant $\varepsilon$.
     """
     assert delta.ndim == 1, f"delta must be (B,), got {tuple(delta.shape)}"
     return delta + eps
 
 
 def dnper_priority(delta: torch.Tensor, reward: torch.Tensor, eps: float) -> torch.Tensor:
-    r"""DNPER-DDPG priority, eq. (14): :math:`p = \delta_t + r + \varepsilon`.
+    r"""DNPER-DDPG priority, eq. (14): $p = \delta_t + r + \varepsilon$.
 
     Args:
-        delta: :math:`\delta_t = |y_1 - Q_1| + |y_2 - Q_2|` (eq. 10), shape ``(B,)``.
-        reward: the immediate reward :math:`r` of each sample, shape ``(B,)``.
-        eps: the small constant :math:`\varepsilon`.
+        delta: $\delta_t = |y_1 - Q_1| + |y_2 - Q_2|$ (eq. 10), shape ``(B,)``.
+        reward: the immediate reward $r$ of each sample, shape ``(B,)``.
+        eps: the small constant $\varepsilon$.
     """
     assert delta.ndim == 1 and reward.shape == delta.shape, (
         f"delta and reward must both be (B,): {tuple(delta.shape)} vs {tuple(reward.shape)}"

@@ -2,35 +2,36 @@ r"""Experience replay: uniform (DDPG, TD3) and rank-based prioritized (PER-DDPG,
 
 Rank-based prioritized replay (Schaul et al., 2016, Section 3.3), as DNPER-DDPG uses it:
 
-* every stored transition :math:`j` has a priority :math:`p_j` (eq. 14, or :math:`|\delta_j|`);
-  :math:`\mathrm{rank}(j) = 1` for the highest priority. Only the *order* matters, so priorities
+* every stored transition $j$ has a priority $p_j$ (eq. 14, or $|\delta_j|$);
+  $\mathrm{rank}(j) = 1$ for the highest priority. Only the *order* matters, so priorities
   may be negative (eq. 14 adds the raw reward).
-* eq. (12), :func:`rank_probabilities`: with :math:`D_j = 1/\mathrm{rank}(j)`,
+* eq. (12), `rank_probabilities`: with $D_j = 1/\mathrm{rank}(j)$,
 
-  .. math::
-      P(j) = \frac{D_j^\alpha}{\sum_k D_k^\alpha}
+  $$
+  P(j) = \frac{D_j^\alpha}{\sum_k D_k^\alpha}
+  $$
 
-  (the paper prints :math:`D_j` without the exponent in the numerator; then :math:`P` would not
+  (the paper prints $D_j$ without the exponent in the numerator; then $P$ would not
   sum to one. This is Schaul et al.'s form.)
 * stratified sampling: the cumulative distribution over ranks is cut into ``batch_size`` segments
   of equal probability and one rank is drawn in each (inverse CDF of a stratified uniform).
-* eq. (13), :func:`importance_weights`: :math:`W_j = (S \cdot P(j))^{-\beta}`, divided by the
-  largest weight of the minibatch so that :math:`W_j \in (0, 1]` (as Schaul et al. do; the paper
-  leaves it unnormalised). :math:`S` is the number of stored transitions. :math:`\beta` is
-  annealed from :math:`\beta_0` to 1 over training (:func:`beta_by_step`).
+* eq. (13), `importance_weights`: $W_j = (S \cdot P(j))^{-\beta}$, divided by the
+  largest weight of the minibatch so that $W_j \in (0, 1]$ (as Schaul et al. do; the paper
+  leaves it unnormalised). $S$ is the number of stored transitions. $\beta$ is
+  annealed from $\beta_0$ to 1 over training (`beta_by_step`).
 * a new transition gets the current maximum priority (one floating-point step above it, so that
   the newest is strictly first): every transition is ranked first when it arrives and is soon
   replayed at least once.
 * when the buffer is full the oldest transition is overwritten (a ring).
 
-The normaliser :math:`\sum_{k=1}^{S} k^{-\alpha}` is a prefix sum, computed once for the
-capacity, so the distribution is exact for every fill level :math:`S`.
+The normaliser $\sum_{k=1}^{S} k^{-\alpha}$ is a prefix sum, computed once for the
+capacity, so the distribution is exact for every fill level $S$.
 
-``refresh_every`` (:math:`K`) chooses how often the order over ranks is recomputed. ``K = 1``
+``refresh_every`` ($K$) chooses how often the order over ranks is recomputed. ``K = 1``
 sorts before every batch: the exact sampler. ``K > 1`` keeps the order of the last sort for
-up to :math:`K` batches (Schaul et al. re-sort only now and then too): transitions added since then
+up to $K$ batches (Schaul et al. re-sort only now and then too): transitions added since then
 are placed first, newest first; the transitions they overwrote leave the order; priority updates
-take effect at the next sort. The order a batch is drawn from is never more than :math:`K`
+take effect at the next sort. The order a batch is drawn from is never more than $K$
 batches old, and every stored transition always has exactly one rank.
 """
 
@@ -60,10 +61,11 @@ class Batch(NamedTuple):
 
 
 def rank_probabilities(n: int, alpha: float) -> np.ndarray:
-    r"""Eq. (12): the probability of drawing the transition of each rank, for :math:`n` stored.
+    r"""Eq. (12): the probability of drawing the transition of each rank, for $n$ stored.
 
-    .. math::
-        P(\mathrm{rank}\ k) = \frac{k^{-\alpha}}{\sum_{i=1}^{n} i^{-\alpha}}, \quad k = 1..n
+    $$
+    P(\mathrm{rank}\ k) = \frac{k^{-\alpha}}{\sum_{i=1}^{n} i^{-\alpha}}, \quad k = 1..n
+    $$
 
     Returns:
         shape ``(n,)``; entry ``k - 1`` is the probability of rank ``k``. Sums to 1.
@@ -75,29 +77,30 @@ def rank_probabilities(n: int, alpha: float) -> np.ndarray:
 def importance_weights(probabilities: np.ndarray, n: int, beta: float) -> np.ndarray:
     r"""Eq. (13), normalised by the minibatch maximum:
 
-    .. math::
-        W_j = \frac{(S \cdot P(j))^{-\beta}}{\max_{k \in \text{batch}} (S \cdot P(k))^{-\beta}}
+    $$
+    W_j = \frac{(S \cdot P(j))^{-\beta}}{\max_{k \in \text{batch}} (S \cdot P(k))^{-\beta}}
+    $$
 
     Args:
-        probabilities: :math:`P(j)` of the sampled transitions, shape ``(B,)``.
-        n: :math:`S`, the number of stored transitions.
-        beta: correction strength :math:`\beta \in [0, 1]`.
+        probabilities: $P(j)$ of the sampled transitions, shape ``(B,)``.
+        n: $S$, the number of stored transitions.
+        beta: correction strength $\beta \in [0, 1]$.
 
     Returns:
-        :math:`W_j \in (0, 1]`, shape ``(B,)``.
+        $W_j \in (0, 1]$, shape ``(B,)``.
     """
     weights = (n * probabilities) ** -beta
     return weights / weights.max()
 
 
 def beta_by_step(step: int, total_steps: int, beta0: float) -> float:
-    r"""Linear annealing of :math:`\beta` from :math:`\beta_0` at step 0 to 1 at ``total_steps``."""
+    r"""Linear annealing of $\beta$ from $\beta_0$ at step 0 to 1 at ``total_steps``."""
     fraction = min(1.0, step / max(1, total_steps))
     return beta0 + fraction * (1.0 - beta0)
 
 
 class UniformReplay:
-    """Experience replay of Section II: a ring buffer of :math:`(s, a, r, s', d)`, sampled uniformly."""
+    """Experience replay of Section II: a ring buffer of $(s, a, r, s', d)$, sampled uniformly."""
 
     prioritized = False
 
@@ -168,7 +171,7 @@ class UniformReplay:
         """Uniform replay has no priorities; kept so every buffer has the same interface."""
 
     def probabilities(self) -> np.ndarray:
-        """:math:`P(j) = 1/S` for every stored slot."""
+        """$P(j) = 1/S$ for every stored slot."""
         return np.full(self.size, 1.0 / max(1, self.size))
 
     # -- checkpointing -------------------------------------------------------------------------
@@ -195,10 +198,11 @@ class RankBasedReplay(UniformReplay):
     r"""Rank-based prioritized replay: eq. (12) sampling, eq. (13) weights.
 
     Args:
-        capacity: the buffer size (the paper's :math:`S` at capacity: 10 000).
-        obs_dim, act_dim: transition shapes.
-        alpha: prioritisation exponent :math:`\alpha` of eq. (12); 0 is uniform over ranks.
-        refresh_every: :math:`K`, how many batches an order over ranks is reused (1 = exact).
+        capacity: the buffer size (the paper's $S$ at capacity: 10 000).
+        obs_dim: size of an observation.
+        act_dim: number of action dimensions.
+        alpha: prioritisation exponent $\alpha$ of eq. (12); 0 is uniform over ranks.
+        refresh_every: $K$, how many batches an order over ranks is reused (1 = exact).
         seed: seed of the sampler's random generator.
     """
 
@@ -295,7 +299,7 @@ class RankBasedReplay(UniformReplay):
         )
 
     def update_priorities(self, indices: np.ndarray, priorities: np.ndarray) -> None:
-        """Write the new priorities (eq. 14 or :math:`|\\delta|`) of the sampled slots."""
+        """Write the new priorities (eq. 14 or $|\\delta|$) of the sampled slots."""
         priorities = np.asarray(priorities, dtype=np.float64)
         assert indices.shape == priorities.shape, "one priority per sampled index"
         if not np.all(np.isfinite(priorities)):
@@ -315,7 +319,7 @@ class RankBasedReplay(UniformReplay):
         return ranks
 
     def probabilities(self) -> np.ndarray:
-        """:math:`P(j)` of eq. (12) for every stored slot under the current exact ranks, shape ``(S,)``."""
+        """$P(j)$ of eq. (12) for every stored slot under the current exact ranks, shape ``(S,)``."""
         return rank_probabilities(self.size, self.alpha)[self.ranks() - 1]
 
     # -- checkpointing -------------------------------------------------------------------------

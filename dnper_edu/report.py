@@ -6,8 +6,8 @@ and ``figure6_ENV.png`` (mean training curves over seeds with 95% bands, one per
 Shapes follow the paper: for every baseline, a row of its per-seed values and their average, a
 row of DNPER-DDPG's, and the paper's "decrease rate" (convergence) or "value added" (reward).
 Unlike the paper, every comparison uses the same DNPER-DDPG runs, and "convergence time" is
-defined precisely (:func:`dnper_edu.metrics.convergence_episode`). Statistics across seeds are
-in :func:`dnper_edu.metrics.summarize`.
+defined precisely (`dnper_edu.metrics.convergence_episode`). Statistics across seeds are
+in `dnper_edu.metrics.summarize`.
 """
 
 from __future__ import annotations

@@ -43,7 +43,7 @@ def make_ppo(config: Config, env: Any) -> Any:
 
 
 class PPOAgent:
-    """A trained PPO policy behind the ``act(obs)`` interface that :func:`evaluate` uses."""
+    """A trained PPO policy behind the ``act(obs)`` interface that `evaluate` uses."""
 
     def __init__(self, model: Any) -> None:
         self.model = model

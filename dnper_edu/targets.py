@@ -3,13 +3,13 @@ r"""TD targets, target-policy noise, the clipped double target, TD errors, soft 
 Every equation here is computed by exactly one function; the agent, the notebooks and the
 terminal app's step-through view all call these.
 
-============================  ===========================================================
-eq. (3), (8), (9)             :func:`td_target`: :math:`y_i = r + \gamma (1-d)\, Q'_i(s', a'_i)`
-eq. (8), (9) noise            :func:`target_actions`: :math:`a'_i = \mu'(s') + N_{t_i}`
-eq. (11)                      :func:`clipped_target`: :math:`y = \min_i y_i`
-eq. (7), (10)                 :func:`td_error`: :math:`\delta = \sum_i |y_i - Q_i(s, a)|`
-eq. (5), (6)                  :func:`soft_update`: :math:`\theta' \leftarrow \tau\theta + (1-\tau)\theta'`
-============================  ===========================================================
+| equation | function |
+|---|---|
+| eq. (3), (8), (9) | `td_target`: $y_i = r + \gamma (1-d)\, Q'_i(s', a'_i)$ |
+| eq. (8), (9) noise | `target_actions`: $a'_i = \mu'(s') + N_{t_i}$ |
+| eq. (11) | `clipped_target`: $y = \min_i y_i$ |
+| eq. (7), (10) | `td_error`: $\delta = \sum_i \lvert y_i - Q_i(s, a)\rvert$ |
+| eq. (5), (6) | `soft_update`: $\theta' \leftarrow \tau\theta + (1-\tau)\theta'$ |
 
 Shapes: ``B`` samples, ``K`` critics. Per-critic quantities are ``(K, B)``, per-sample ``(B,)``.
 """
@@ -31,20 +31,22 @@ def td_target(
 ) -> torch.Tensor:
     r"""One TD target per critic, eq. (3) for one critic and eq. (8)-(9) for two:
 
-    .. math::
-        y_i = r_{t+1} + \gamma\,(1 - d_{t+1})\, Q'_i\big(s_{t+1}, a'_i\big)
+    $$
+    y_i = r_{t+1} + \gamma\,(1 - d_{t+1})\, Q'_i\big(s_{t+1}, a'_i\big)
+    $$
 
-    where :math:`d_{t+1} = 1` only if :math:`s_{t+1}` is a true terminal state (the pole fell, the
-    lander crashed). An episode cut by the time limit is *not* terminal: the future still counts.
+    where $d_{t+1} = 1$ only if $s_{t+1}$ is a true terminal state (the lander crashed or
+    came to rest, the car reached the goal). An episode cut by the time limit is *not* terminal:
+    the future still counts.
 
     Args:
-        reward: :math:`r_{t+1}`, shape ``(B,)``.
-        q_next: :math:`Q'_i(s_{t+1}, a'_i)` from the target critics, shape ``(K, B)``.
-        terminated: :math:`d_{t+1}` as 0.0 / 1.0, shape ``(B,)``.
-        gamma: discount factor :math:`\gamma`.
+        reward: $r_{t+1}$, shape ``(B,)``.
+        q_next: $Q'_i(s_{t+1}, a'_i)$ from the target critics, shape ``(K, B)``.
+        terminated: $d_{t+1}$ as 0.0 / 1.0, shape ``(B,)``.
+        gamma: discount factor $\gamma$.
 
     Returns:
-        :math:`y_i`, shape ``(K, B)``.
+        $y_i$, shape ``(K, B)``.
     """
     batch = reward.shape[0]
     _check_per_sample("reward", reward, batch)
@@ -62,24 +64,25 @@ def target_actions(
     independent: bool,
     generator: torch.Generator | None = None,
 ) -> torch.Tensor:
-    r"""Target actions :math:`a'_i = \mu'(s_{t+1}) + N_{t_i}`, the arguments of :math:`Q'_i` in
+    r"""Target actions $a'_i = \mu'(s_{t+1}) + N_{t_i}$, the arguments of $Q'_i$ in
     eq. (8)-(9).
 
     The noise is the target-policy smoothing of TD3 (Fujimoto et al., 2018): clipped Gaussian,
 
-    .. math::
-        N_{t_i} = \mathrm{clip}\big(\sigma h \varepsilon_i, -c h, c h\big),
-        \qquad \varepsilon_i \sim \mathcal{N}(0, I),
+    $$
+    N_{t_i} = \mathrm{clip}\big(\sigma h \varepsilon_i, -c h, c h\big),
+    \qquad \varepsilon_i \sim \mathcal{N}(0, I),
+    $$
 
-    drawn afresh for every sample, with :math:`h` the actor's per-dimension half-range, and the
+    drawn afresh for every sample, with $h$ the actor's per-dimension half-range, and the
     result clipped to the action bounds. With ``independent=True`` each critic gets its own
-    draw, :math:`N_{t_1} \neq N_{t_2}` (DNPER-DDPG, eq. 8-9); with ``independent=False`` one draw
-    is shared (TD3). With ``noise_std = 0`` this is plain :math:`\mu'(s_{t+1})` (eq. 3).
+    draw, $N_{t_1} \neq N_{t_2}$ (DNPER-DDPG, eq. 8-9); with ``independent=False`` one draw
+    is shared (TD3). With ``noise_std = 0`` this is plain $\mu'(s_{t+1})$ (eq. 3).
     ``generator`` is the random generator of the draws (the agent owns one, so that runs are
     reproducible and resumable).
 
     Returns:
-        ``(K, B, act_dim)``: row ``i`` is the action fed to :math:`Q'_{i+1}`.
+        ``(K, B, act_dim)``: row ``i`` is the action fed to $Q'_{i+1}$.
     """
     action = actor_target(next_obs)
     batch, act_dim = action.shape
@@ -94,15 +97,15 @@ def target_actions(
 
 
 def clipped_target(y: torch.Tensor) -> torch.Tensor:
-    r"""The shared critic target, eq. (11): :math:`y = \min_{i=1,2} y_i`.
+    r"""The shared critic target, eq. (11): $y = \min_{i=1,2} y_i$.
 
-    With one critic this is just :math:`y_1`, the DDPG target of eq. (3).
+    With one critic this is just $y_1$, the DDPG target of eq. (3).
 
     Args:
-        y: per-critic targets :math:`y_i`, shape ``(K, B)``.
+        y: per-critic targets $y_i$, shape ``(K, B)``.
 
     Returns:
-        :math:`y`, shape ``(B,)``.
+        $y$, shape ``(B,)``.
     """
     assert y.ndim == 2, f"y must be (K, B), got {tuple(y.shape)}"
     return y.min(dim=0).values
@@ -111,19 +114,20 @@ def clipped_target(y: torch.Tensor) -> torch.Tensor:
 def td_error(y: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
     r"""The summed absolute TD error of eq. (10):
 
-    .. math::
-        \delta_t = |y_1 - Q_1(s_t, a_t)| + |y_2 - Q_2(s_t, a_t)|
+    $$
+    \delta_t = |y_1 - Q_1(s_t, a_t)| + |y_2 - Q_2(s_t, a_t)|
+    $$
 
-    Each critic is compared with its *own* target :math:`y_i` (eq. 8-9), not with the shared
-    :math:`y` of eq. (11). With one critic it is :math:`|y - Q(s_t, a_t)|`, the absolute value of
+    Each critic is compared with its *own* target $y_i$ (eq. 8-9), not with the shared
+    $y$ of eq. (11). With one critic it is $|y - Q(s_t, a_t)|$, the absolute value of
     the TD error of eq. (7), the priority of PER-DDPG.
 
     Args:
-        y: targets :math:`y_i`, shape ``(K, B)``.
-        q: current estimates :math:`Q_i(s_t, a_t)`, shape ``(K, B)``.
+        y: targets $y_i$, shape ``(K, B)``.
+        q: current estimates $Q_i(s_t, a_t)$, shape ``(K, B)``.
 
     Returns:
-        :math:`\delta_t`, shape ``(B,)``.
+        $\delta_t$, shape ``(B,)``.
     """
     assert y.shape == q.shape and y.ndim == 2, f"y and q must both be (K, B): {tuple(y.shape)} vs {tuple(q.shape)}"
     return (y - q).abs().sum(dim=0)
@@ -135,16 +139,17 @@ def soft_update(
 ) -> None:
     r"""Polyak ("soft") update of target networks, eq. (5)-(6) in their corrected form:
 
-    .. math::
-        \theta' \leftarrow \tau\,\theta + (1 - \tau)\,\theta'
+    $$
+    \theta' \leftarrow \tau\,\theta + (1 - \tau)\,\theta'
+    $$
 
-    (the paper prints :math:`(1-\tau)\theta` for the second term; it must be the target's own
-    :math:`\theta'`, or the target would simply copy the network).
+    (the paper prints $(1-\tau)\theta$ for the second term; it must be the target's own
+    $\theta'$, or the target would simply copy the network).
 
     Args:
-        target: the target network :math:`\theta'`, or a list of its parameters.
-        source: the learnt network :math:`\theta`, or a list of its parameters (same layout).
-        tau: update rate :math:`\tau`.
+        target: the target network $\theta'$, or a list of its parameters.
+        source: the learnt network $\theta$, or a list of its parameters (same layout).
+        tau: update rate $\tau$.
 
     Every parameter is updated in one call (a list of the actor's and critics' parameters
     updates both targets at once: eq. 5 and eq. 6 together).

@@ -1,13 +1,13 @@
-r"""The one training loop: environment :math:`\leftrightarrow` agent :math:`\leftrightarrow` buffer.
+r"""The one training loop: environment $\leftrightarrow$ agent $\leftrightarrow$ buffer.
 
-The CLI, the notebooks and the terminal app all run :class:`Trainer`. It follows the paper's
+The CLI, the notebooks and the terminal app all run `Trainer`. It follows the paper's
 Table I: act with exploration noise (eq. 1), store the transition, and once ``learning_starts``
 steps have filled the buffer with random-action data, perform one update per environment step.
 
-The loop reports what happens through **events** (:class:`EpisodeEnd`, :class:`UpdateLog`,
-:class:`UpdateTrace`, :class:`Evaluation`, :class:`Checkpointed`, :class:`Finished`) to any number
+The loop reports what happens through **events** (`EpisodeEnd`, `UpdateLog`,
+`UpdateTrace`, `Evaluation`, `Checkpointed`, `Finished`) to any number
 of observers (callables taking an event). It never draws or prints anything itself. A
-:class:`Control` lets another thread pause it, step it one update at a time, or stop it.
+`Control` lets another thread pause it, step it one update at a time, or stop it.
 
 Determinism: given the seed, the environment's reset seeds, the warm-up actions, the exploration
 noise, the network initialisation, the replay sampler and the target noise each come from their own
@@ -166,7 +166,7 @@ def episode_seed(run_seed: int, episode: int) -> int:
 
 @dataclass
 class TrainResult:
-    """What :meth:`Trainer.run` returns."""
+    """What `Trainer.run` returns."""
 
     steps: int
     episodes: int
@@ -319,7 +319,7 @@ class Trainer:
             self._reset_episode()
 
     def update(self, trace: bool = False) -> dict[str, Any]:
-        """One agent update (Table I's inner loop) with the current :math:`\\beta`."""
+        """One agent update (Table I's inner loop) with the current $\\beta$."""
         beta = beta_by_step(self.step, self.config.total_steps, self.config.beta0)
         try:
             out = self.agent.update(self.buffer, beta, trace=trace)
@@ -425,7 +425,7 @@ class Trainer:
 
     # -- checkpoints ------------------------------------------------------------------------
     def save_checkpoint(self) -> Path | None:
-        """Write the whole training state to the run folder (atomically); emit :class:`Checkpointed`."""
+        """Write the whole training state to the run folder (atomically); emit `Checkpointed`."""
         if self.run_dir is None:
             return None
         self._open_logs()

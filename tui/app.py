@@ -99,7 +99,7 @@ class Model:
 
 
 class DnperTui(App):
-    """The terminal app. ``session`` is a :mod:`dnper_tui.session` backend (not yet started)."""
+    """The terminal app. ``session`` is a `dnper_tui.session` backend (not yet started)."""
 
     CSS_PATH = "app.tcss"
     TITLE = "dnper-tui"

@@ -1,7 +1,7 @@
-r"""Training off the UI loop: a session runs the :class:`~dnper_edu.training.Trainer` in a thread
+r"""Training off the UI loop: a session runs the `dnper_edu.training.Trainer` in a thread
 or in a child process, and talks to the UI only through
 
-* the training loop's **events** (and a periodic :class:`BufferSnapshot`), put on a queue that the
+* the training loop's **events** (and a periodic `BufferSnapshot`), put on a queue that the
   UI drains a few times per second, and
 * a **control channel**: pause, resume, step one update, save a checkpoint, stop.
 

@@ -1,6 +1,6 @@
 r"""The panels of dnper-tui. Each draws from the UI's model; none computes an equation itself:
 the step table shows the numbers of the library's update trace, the rank distribution is
-:func:`dnper_edu.replay.rank_probabilities` (eq. 12)."""
+`dnper_edu.replay.rank_probabilities` (eq. 12)."""
 
 from __future__ import annotations
 
