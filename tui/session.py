@@ -136,28 +136,16 @@ def _train(trainer: Trainer, out: Any) -> None:
         traceback.print_exc()
 
 
-class ThreadSession:
-    """Training in a thread of the UI's process (torch releases the GIL inside its kernels)."""
+class _Session:
+    """What both backends share: the control channel, the worker's life, draining the events."""
 
-    backend = "thread"
-
-    def __init__(self, config: Config | None = None, run_dir: str | None = None, resume: str | None = None,
-                 paused: bool = False, trainer: Trainer | None = None) -> None:
-        self.events: queue.Queue = queue.Queue()
-        self.control = Control(paused=paused)
-        forwarder = Forwarder([], self.events)
-        if trainer is not None:  # an already built trainer (tests, notebooks)
-            trainer.observers.append(forwarder)
-            trainer.control = self.control
-            forwarder.trainer_ref.append(trainer)
-            self.trainer = trainer
-        else:
-            self.trainer = build_trainer(config, run_dir, resume, forwarder, self.control)
-        self._thread = threading.Thread(target=_train, args=(self.trainer, self.events), daemon=True,
-                                        name="dnper-training")
+    backend = ""
+    control: Any
+    events: Any
+    _worker: Any  # a threading.Thread or a multiprocessing Process
 
     def start(self) -> None:
-        self._thread.start()
+        self._worker.start()
 
     def pause(self) -> None:
         self.control.pause()
@@ -175,20 +163,42 @@ class ThreadSession:
         self.control.stop()
 
     def join(self, timeout: float | None = None) -> bool:
-        self._thread.join(timeout)
-        return not self._thread.is_alive()
+        self._worker.join(timeout)
+        return not self._worker.is_alive()
 
     @property
     def alive(self) -> bool:
-        return self._thread.is_alive()
+        return self._worker.is_alive()
 
     def poll(self) -> list[Any]:
+        """Everything the training side sent since the last poll."""
         items = []
         while True:
             try:
                 items.append(self.events.get_nowait())
             except queue.Empty:
                 return items
+
+
+class ThreadSession(_Session):
+    """Training in a thread of the UI's process (torch releases the GIL inside its kernels)."""
+
+    backend = "thread"
+
+    def __init__(self, config: Config | None = None, run_dir: str | None = None, resume: str | None = None,
+                 paused: bool = False, trainer: Trainer | None = None) -> None:
+        self.events = queue.Queue()
+        self.control = Control(paused=paused)
+        forwarder = Forwarder([], self.events)
+        if trainer is not None:  # an already built trainer (tests, notebooks)
+            trainer.observers.append(forwarder)
+            trainer.control = self.control
+            forwarder.trainer_ref.append(trainer)
+            self.trainer = trainer
+        else:
+            self.trainer = build_trainer(config, run_dir, resume, forwarder, self.control)
+        self._worker = threading.Thread(target=_train, args=(self.trainer, self.events), daemon=True,
+                                        name="dnper-training")
 
 
 def _child(config_dict: dict | None, run_dir: str | None, resume: str | None, paused: bool,
@@ -216,7 +226,7 @@ def _child(config_dict: dict | None, run_dir: str | None, resume: str | None, pa
     _train(trainer, events)
 
 
-class ProcessSession:
+class ProcessSession(_Session):
     """Training in a child process: the UI and the training each get a core, no shared GIL."""
 
     backend = "process"
@@ -225,47 +235,12 @@ class ProcessSession:
                  paused: bool = False) -> None:
         ctx = mp.get_context("spawn")
         self.events = ctx.Queue()
-        self._commands = ctx.Queue()
-        self._paused = paused
-        self._process = ctx.Process(
+        commands = ctx.Queue()
+        self._worker = ctx.Process(
             target=_child, name="dnper-training", daemon=True,
-            args=(None if config is None else config.to_dict(), run_dir, resume, paused, self.events, self._commands),
+            args=(None if config is None else config.to_dict(), run_dir, resume, paused, self.events, commands),
         )
-        self.control = _RemoteControl(self._commands, paused)
-
-    def start(self) -> None:
-        self._process.start()
-
-    def pause(self) -> None:
-        self.control.pause()
-
-    def resume(self) -> None:
-        self.control.resume()
-
-    def step(self) -> None:
-        self.control.step()
-
-    def checkpoint(self) -> None:
-        self.control.request_checkpoint()
-
-    def stop(self) -> None:
-        self.control.stop()
-
-    def join(self, timeout: float | None = None) -> bool:
-        self._process.join(timeout)
-        return not self._process.is_alive()
-
-    @property
-    def alive(self) -> bool:
-        return self._process.is_alive()
-
-    def poll(self) -> list[Any]:
-        items = []
-        while True:
-            try:
-                items.append(self.events.get_nowait())
-            except queue.Empty:
-                return items
+        self.control = _RemoteControl(commands, paused)
 
 
 class _RemoteControl:
