@@ -17,7 +17,7 @@ dev:
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	@$(BIN)/python -m pip install -q --upgrade pip
 	@$(BIN)/python -m pip install -q $(TORCH)
-	@$(BIN)/python -m pip install -q -e ".[box2d,dev,docs,compare]"
+	@$(BIN)/python -m pip install -q -e ".[box2d,dev,docs,compare,ray]"
 
 tui: install
 	$(BIN)/dnper-tui

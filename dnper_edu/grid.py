@@ -173,7 +173,7 @@ def run_grid(
     notify = on_update or (lambda *a: None)
     notify(done, total, [], None)
     if backend == "ray":
-        _run_ray(todo, done, total, ray_address, notify)
+        _run_ray(todo, done, total, ray_address, workers, notify)
     elif backend == "local":
         with ProcessPoolExecutor(max_workers=workers) as pool:
             running = {}
@@ -194,15 +194,17 @@ def run_grid(
     return [json.loads((Path(c.path) / "summary.json").read_text()) for c in cells]
 
 
-def _run_ray(todo: Sequence[Cell], done: int, total: int, address: str | None, notify: Callable) -> None:
+def _run_ray(todo: Sequence[Cell], done: int, total: int, address: str | None, workers: int,
+             notify: Callable) -> None:
     try:
         import ray
     except ImportError:
         raise ConfigError('--backend ray needs Ray: pip install "dnper-edu[ray]"') from None
     started_here = not ray.is_initialized()
-    if started_here:
-        ray.init(address=address, include_dashboard=False, log_to_driver=False,
-                 runtime_env={"env_vars": {"PYTHONHASHSEED": "0"}})
+    if started_here and address is None:  # a Ray instance of our own, on this machine, loopback only
+        ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False, _node_ip_address="127.0.0.1")
+    elif started_here:
+        ray.init(address=address, log_to_driver=False)
     try:
         task = ray.remote(num_cpus=1)(run_cell)
         refs = {task.remote(cell): cell for cell in todo}

@@ -35,10 +35,12 @@ def _ppo_class() -> Any:
 
 
 def make_ppo(config: Config, env: Any) -> Any:
-    """SB3 PPO with its defaults, the run's seed, discount factor and hidden sizes."""
+    """SB3 PPO with its defaults, the run's seed, discount factor and hidden sizes (and rollouts no
+    longer than the whole budget, so that a small budget is not overshot)."""
+    n_steps = min(2048, config.total_steps)
     return _ppo_class()(
         "MlpPolicy", env, gamma=config.gamma, seed=config.seed, device="cpu", verbose=0,
-        policy_kwargs={"net_arch": list(config.hidden_sizes)},
+        n_steps=n_steps, batch_size=min(64, n_steps), policy_kwargs={"net_arch": list(config.hidden_sizes)},
     )
 
 
@@ -84,7 +86,7 @@ def train_ppo(config: Config, run_dir: str | Path) -> dict[str, Any]:
             if config.eval_every and self.num_timesteps % config.eval_every == 0 \
                     and self.num_timesteps < config.total_steps:
                 log_eval(self.num_timesteps)
-            return True
+            return self.num_timesteps < config.total_steps  # stop exactly at the budget
 
     torch.set_num_threads(config.threads)
     model.learn(config.total_steps, callback=Logger())

@@ -1,0 +1,137 @@
+"""compare / report: grids of run folders, resumable, parallel (local or Ray), metrics, statistics."""
+
+import json
+import os
+import time
+
+import numpy as np
+import pytest
+
+from dnper_edu import Trainer
+from dnper_edu.cli import main
+from dnper_edu.errors import ConfigError
+from dnper_edu.grid import VARIANTS, load_budgets, parse_seeds, plan, run_grid
+from dnper_edu.metrics import convergence_episode, summarize
+from dnper_edu.paper import PAPER, decrease_rate, value_added
+from dnper_edu.runs import read_run
+
+TINY = {"Pendulum-v1": {"total_steps": 400, "eval_every": 200, "eval_episodes": 1, "learning_starts": 100,
+                        "batch_size": 32, "hidden_sizes": [16, 16], "checkpoint_every": 200, "log_every": 50}}
+
+
+def test_parse_seeds():
+    assert parse_seeds("0-4") == [0, 1, 2, 3, 4]
+    assert parse_seeds("0,2,5") == [0, 2, 5]
+    assert parse_seeds("0-2,7") == [0, 1, 2, 7]
+    for bad in ["", "a-b", "-3", "x"]:
+        with pytest.raises(ConfigError, match="--seeds"):
+            parse_seeds(bad)
+
+
+def test_plan_applies_budgets_and_ablations(tmp_path):
+    cells = plan(tmp_path, ["dnper", "dnper-no-reward", "dnper-actor-q1", "dnper-uniform"], ["Pendulum-v1"], [0, 1],
+                 TINY)
+    assert len(cells) == 8
+    by = {(c.variant, c.seed): c for c in cells}
+    assert by[("dnper-no-reward", 0)].config["priority"] == "td"
+    assert by[("dnper-actor-q1", 1)].config["actor_objective"] == "q1"
+    assert by[("dnper-uniform", 0)].config["replay"] == "uniform"
+    assert all(c.config["algo"] == "dnper" and c.config["total_steps"] == 400 for c in cells)
+    assert by[("dnper", 1)].path.endswith("Pendulum-v1/dnper/seed1")
+    with pytest.raises(ConfigError, match="unknown algorithm 'sac'"):
+        plan(tmp_path, ["sac"], ["Pendulum-v1"], [0], TINY)
+    with pytest.raises(ConfigError, match="unknown setting 'buffer_sise'"):
+        plan(tmp_path, ["dnper"], ["Pendulum-v1"], [0], {"Pendulum-v1": {"buffer_sise": 10}})
+    assert set(VARIANTS) >= {"ddpg", "per-ddpg", "td3", "dnper", "ppo"}
+
+
+def test_budgets_file_errors(tmp_path):
+    (tmp_path / "b.json").write_text("[1, 2]")
+    with pytest.raises(ConfigError, match="must map environment ids"):
+        load_budgets(tmp_path / "b.json")
+    with pytest.raises(ConfigError, match="does not exist"):
+        load_budgets(tmp_path / "missing.json")
+
+
+def test_compare_then_report_then_rerun_skips_finished_cells(tmp_path, capsys):
+    grid, budgets = tmp_path / "grid", tmp_path / "budgets.json"
+    budgets.write_text(json.dumps(TINY))
+    args = ["compare", "--algos", "ddpg,dnper,ppo", "--envs", "Pendulum-v1", "--seeds", "0-1", "--budgets",
+            str(budgets), "--out", str(grid), "--workers", "2", "--quiet"]
+    assert main(args) == 0
+    summaries = sorted(grid.glob("*/*/seed*/summary.json"))
+    assert len(summaries) == 6
+    run = read_run(grid / "Pendulum-v1" / "ppo" / "seed0")  # PPO's cells are run folders too
+    assert run.config.algo == "ppo" and len(run.eval["step"]) >= 1 and len(run.episodes["step"]) == 2
+    stamps = [p.stat().st_mtime for p in summaries]
+    started = time.time()
+    assert main(args) == 0  # finished cells are skipped
+    assert time.time() - started < 20 and [p.stat().st_mtime for p in summaries] == stamps
+    assert len(json.loads((grid / "grid.json").read_text())["commands"]) == 2
+
+    assert main(["report", str(grid)]) == 0
+    report = (grid / "report" / "report.md").read_text()
+    for heading in ["Table IV", "Table VII", "decrease rate", "value added", "paper: average", "IQM"]:
+        assert heading in report
+    assert (grid / "report" / "figure6_Pendulum-v1.png").stat().st_size > 10_000
+    results = json.loads((grid / "report" / "results.json").read_text())
+    assert set(results["envs"]["Pendulum-v1"]["runs"]) == {"ddpg", "dnper", "ppo"}
+    assert main(["eval", str(grid / "Pendulum-v1" / "dnper" / "seed1"), "--episodes", "1"]) == 0
+    assert main(["eval", str(grid / "Pendulum-v1" / "ppo" / "seed1"), "--episodes", "1"]) == 0
+    capsys.readouterr()
+
+
+def test_an_interrupted_cell_resumes_from_its_checkpoint(tmp_path):
+    cells = plan(tmp_path, ["dnper"], ["Pendulum-v1"], [3], TINY)
+    cell = cells[0]
+    from dnper_edu.config import Config
+
+    trainer = Trainer(Config.from_dict(cell.config), cell.path)
+    trainer.run(steps=200)  # interrupted after its first checkpoint (step 200)
+    assert (tmp_path / "Pendulum-v1" / "dnper" / "seed3" / "checkpoint.pt").exists()
+    [result] = run_grid(cells, workers=1)
+    assert result["steps"] == 400
+    assert list(read_run(cell.path).episodes["step"]) == [200, 400]  # continued, not restarted
+
+
+def test_compare_errors_are_one_line(tmp_path, capsys):
+    assert main(["compare", "--algos", "dnper,sac", "--out", str(tmp_path / "g"), "--quiet"]) == 2
+    assert "unknown algorithm 'sac'" in capsys.readouterr().err
+    assert main(["compare", "--envs", "CartPole-v1", "--out", str(tmp_path / "g"), "--quiet"]) == 2
+    assert "Discrete action space" in capsys.readouterr().err
+    assert main(["compare", "--seeds", "x", "--out", str(tmp_path / "g"), "--quiet"]) == 2
+    assert main(["report", str(tmp_path / "nothing")]) == 2
+    assert "no finished cells" in capsys.readouterr().err
+
+
+def test_ray_backend_on_a_real_local_instance(tmp_path):
+    ray = pytest.importorskip("ray") if not os.environ.get("CI") else __import__("ray")
+    cells = plan(tmp_path, ["ddpg", "dnper"], ["Pendulum-v1"], [0], TINY)
+    results = run_grid(cells, workers=2, backend="ray")
+    assert not ray.is_initialized()  # the grid started its own instance and shut it down
+    assert sorted(r["variant"] for r in results) == ["ddpg", "dnper"]
+    local = plan(tmp_path / "local", ["dnper"], ["Pendulum-v1"], [0], TINY)
+    [same] = run_grid(local, workers=1)
+    ray_dnper = next(r for r in results if r["variant"] == "dnper")
+    assert same["final_return"] == ray_dnper["final_return"]  # the same cell gives the same run anywhere
+
+
+def test_convergence_episode_by_hand():
+    flat_then_up = [-100.0] * 30 + list(np.linspace(-100, 0, 20)) + [0.0] * 50
+    # final level 0, rise 100, band 10: the 10-episode average over episodes 44-53 is -11.05 (the ramp's
+    # -31.6, -26.3, -21.1, -15.8, -10.5, -5.3 and four zeros), over 45-54 it is -7.9: episode 54
+    assert convergence_episode(flat_then_up) == 54
+    assert convergence_episode([1.0] * 10) is None  # too short to tell
+    noisy = np.r_[np.full(40, -1000.0), np.full(60, -150.0)] + np.random.default_rng(0).normal(0, 20, 100)
+    assert 45 <= convergence_episode(noisy) <= 50
+
+
+def test_summarize_and_paper_arithmetic():
+    s = summarize([1.0, 2.0, 3.0, 4.0, None])
+    assert s["n"] == 4 and s["missing"] == 1 and s["mean"] == 2.5
+    assert s["ci_low"] <= 2.5 <= s["ci_high"] and s["iqm"] == 2.5
+    assert summarize([None])["n"] == 0
+    assert decrease_rate(1463, 412) == pytest.approx(71.8, abs=0.05)  # Table IV, DDPG
+    assert value_added(-635, -211) == 424  # Table VII, TD3
+    runs = PAPER["LunarLanderContinuous-v3"]["convergence"]["ddpg"][0]
+    assert np.mean(runs) == 1004  # not the printed 1192
