@@ -60,18 +60,30 @@ class Batch(NamedTuple):
     probabilities: np.ndarray | None = None  # (B,) P(j) of eq. 12
 
 
-def rank_probabilities(n: int, alpha: float) -> np.ndarray:
+def rank_probabilities(
+    n: int, alpha: float, ranks: np.ndarray | None = None, normaliser: float | None = None
+) -> np.ndarray:
     r"""Eq. (12): the probability of drawing the transition of each rank, for $n$ stored.
 
     $$
     P(\mathrm{rank}\ k) = \frac{k^{-\alpha}}{\sum_{i=1}^{n} i^{-\alpha}}, \quad k = 1..n
     $$
 
+    Args:
+        n: the number of stored transitions $S$.
+        alpha: the exponent $\alpha$.
+        ranks: the ranks (1-based) to return $P$ for; ``None`` means all of $1..n$.
+        normaliser: $\sum_{i=1}^{n} i^{-\alpha}$ if already known (the sampler keeps it as a prefix sum).
+
     Returns:
-        shape ``(n,)``; entry ``k - 1`` is the probability of rank ``k``. Sums to 1.
+        $P$ of each requested rank; for ``ranks=None`` shape ``(n,)``, entry ``k - 1`` for rank ``k``,
+        summing to 1.
     """
-    d_alpha = np.arange(1, n + 1, dtype=np.float64) ** -alpha
-    return d_alpha / d_alpha.sum()
+    k = np.arange(1, n + 1, dtype=np.float64) if ranks is None else np.asarray(ranks, dtype=np.float64)
+    d_alpha = k**-alpha
+    if normaliser is None:
+        normaliser = d_alpha.sum() if ranks is None else float((np.arange(1, n + 1, dtype=np.float64) ** -alpha).sum())
+    return d_alpha / normaliser
 
 
 def importance_weights(probabilities: np.ndarray, n: int, beta: float) -> np.ndarray:
@@ -287,7 +299,7 @@ class RankBasedReplay(UniformReplay):
         u = (np.arange(batch_size) + self.rng.random(batch_size)) / batch_size  # one per segment
         rank_index = np.minimum(np.searchsorted(cum, u * total, side="right"), n - 1)
         ranks = rank_index + 1
-        probabilities = ranks.astype(np.float64) ** -self.alpha / total  # eq. (12)
+        probabilities = rank_probabilities(n, self.alpha, ranks, normaliser=total)  # eq. (12)
         weights = importance_weights(probabilities, n, beta)  # eq. (13)
         indices = self._slots_of_ranks(rank_index)
         self.last_weights, self.last_ranks, self.last_probabilities = weights, ranks, probabilities

@@ -25,6 +25,11 @@ def test_rank_probabilities_eq12_by_hand():
     np.testing.assert_allclose(rank_probabilities(4, 0.0), [0.25] * 4)  # alpha 0: uniform
     p = rank_probabilities(1000, 0.7)
     assert p.sum() == pytest.approx(1.0) and np.all(np.diff(p) < 0)
+    # the sampler's form: P of a few ranks, with the normaliser it already knows
+    ranks = np.array([1, 7, 1000])
+    np.testing.assert_allclose(rank_probabilities(1000, 0.7, ranks), p[ranks - 1])
+    norm = (np.arange(1, 1001) ** -0.7).sum()
+    np.testing.assert_allclose(rank_probabilities(1000, 0.7, ranks, normaliser=norm), p[ranks - 1])
 
 
 def test_importance_weights_eq13_by_hand():
