@@ -16,6 +16,7 @@ seeded generator, so the same seed gives the same episode returns, run after run
 
 from __future__ import annotations
 
+import random
 import threading
 import time
 from collections.abc import Callable, Iterable
@@ -441,6 +442,7 @@ class Trainer:
             "noise": self.noise.state_dict(),
             "rng": self.rng.bit_generator.state,
             "torch_rng": torch.get_rng_state(),
+            "python_rng": random.getstate(),  # unused by the library; kept so observers' draws resume too
             "counters": {
                 "step": self.step, "episode": self.episode,
                 "episode_return": self.episode_return, "episode_length": self.episode_length,
@@ -460,6 +462,8 @@ class Trainer:
         self.noise.load_state_dict(state["noise"])
         self.rng.bit_generator.state = state["rng"]
         torch.set_rng_state(state["torch_rng"])
+        version, internal, gauss = state["python_rng"]
+        random.setstate((version, tuple(internal), gauss))
         c = state["counters"]
         self.step, self.episode = int(c["step"]), int(c["episode"])
         self.best_return = float(c["best_return"])
