@@ -37,8 +37,11 @@ docs: dev
 docs-serve: dev
 	$(BIN)/mkdocs serve
 
+# JupyterLab refuses to run as root unless told; containers often are root
+ROOT_FLAG := $(if $(filter 0,$(shell id -u)),--allow-root,)
+
 notebooks: install
-	cd notebooks && ../$(BIN)/jupyter lab
+	cd notebooks && ../$(BIN)/jupyter lab $(ROOT_FLAG)
 
 clean:
 	rm -rf site build *.egg-info .pytest_cache .ruff_cache
