@@ -58,7 +58,14 @@ def _avg(values: list[Any]) -> float | None:
 
 
 def _per_seed(runs: list[dict], key: str, digits: int = 0) -> str:
-    return " / ".join("n.r." if r[key] is None else _num(r[key], digits) for r in runs)
+    """Per-seed values; a convergence time of a run that never reached the threshold is marked †."""
+    def one(r: dict) -> str:
+        if r[key] is None:
+            return "n.r."
+        mark = "†" if key == "convergence_episode" and r.get("threshold_step") is None else ""
+        return _num(r[key], digits) + mark
+
+    return " / ".join(one(r) for r in runs)
 
 
 def paper_table(env_id: str, kind: str, variants: dict[str, list[dict]]) -> tuple[str, list[dict]]:
@@ -94,8 +101,11 @@ def paper_table(env_id: str, kind: str, variants: dict[str, list[dict]]) -> tupl
         if erratum:
             lines.append(f"| | *erratum: {erratum}* | | | | |")
     lines.append("")
-    lines.append("n.r.: never converged by the definition below within the budget. "
-                 "The paper averages its own DNPER-DDPG runs per comparison; we reuse the same runs." if kind ==
+    lines.append("n.r.: never converged by the definition above within the budget. †: the curve became stable "
+                 "without its evaluation ever reaching the solved threshold (a stable failure, such as PPO "
+                 "before it learns, or a car that pushes without arriving); such times count in the averages, as "
+                 "the paper's definition would count them, so read those comparisons with care. The paper "
+                 "averages its own DNPER-DDPG runs per comparison; we reuse the same runs." if kind ==
                  "convergence" else "Final deterministic evaluation, 10 episodes without exploration noise.")
     return "\n".join(lines) + "\n", rows
 
@@ -174,12 +184,14 @@ def write_report(grid_dir: str | Path) -> Path:
         conv_md, conv_rows = paper_table(env_id, "convergence", variants)
         rew_md, rew_rows = paper_table(env_id, "reward", variants)
         stats_md, stats = stats_table(env_id, variants, [v for v in order if v not in ABLATIONS[1:]])
-        parts += [stats_md, conv_md, rew_md]
+        env_parts = [stats_md, conv_md, rew_md]
         ablations = [v for v in ABLATIONS if v in variants]
         if len(ablations) > 1:
             abl_md, abl_stats = stats_table(env_id, variants, ablations)
-            parts += ["**Ablations: the paper's two ideas taken apart**\n", abl_md]
+            env_parts += ["**Ablations: the paper's two ideas taken apart**\n", abl_md]
             stats.update(abl_stats)
+        parts += env_parts
+        (out / f"tables_{env_id}.md").write_text("\n".join(env_parts))  # for the docs to include
         fig = figure6(env_id, variants, out, order)
         parts.append(f"![Figure 6, {env_id}]({fig.name})\n")
         results["envs"][env_id] = {"stats": stats, "convergence": conv_rows, "reward": rew_rows,
