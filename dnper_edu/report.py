@@ -149,9 +149,10 @@ def figure6(env_id: str, variants: dict[str, list[dict]], out: Path, order: list
             train.setdefault(variant, []).append((run.episodes["step"], moving_average(run.episodes["return"], 10)))
             evals.setdefault(variant, []).append((run.eval["step"], run.eval["mean_return"]))
     mean_curves(train, ax=axes[0])
-    axes[0].set_title(f"{env_id}: training return (moving average of 10 episodes)")
+    axes[0].set_title("training return, moving average of 10 episodes", fontsize=10)
     mean_curves(evals, ax=axes[1])
-    axes[1].set_title(f"{env_id}: evaluation return (10 episodes, no noise)")
+    axes[1].set_title("evaluation return, 10 episodes without noise", fontsize=10)
+    fig.suptitle(f"{env_id}: mean over seeds, 95% band")
     path = out / f"figure6_{env_id}.png"
     fig.savefig(path, dpi=110)
     plt.close(fig)
