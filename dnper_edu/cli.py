@@ -267,7 +267,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
     task = progress.add_task("grid", total=len(cells), running="")
 
     def on_update(done: int, total: int, running: list[str], result: dict | None) -> None:
-        progress.update(task, completed=done, running=f"running {len(running)}: {', '.join(running)[:60]}")
+        left = total - done - len(running)
+        progress.update(task, completed=done,
+                        running=f"done {done}, running {len(running)}, left {left}: {', '.join(running)[:50]}")
         if result is not None and not args.quiet:
             progress.console.print(f"finished {result['env_id']} {result['variant']} seed {result['seed']}: "
                                    f"final return {result['final_return']:.1f}")
