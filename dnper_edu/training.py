@@ -5,7 +5,7 @@ Table I: act with exploration noise (eq. 1), store the transition, and once ``le
 steps have filled the buffer with random-action data, perform one update per environment step.
 
 The loop reports what happens through **events** (`EpisodeEnd`, `UpdateLog`,
-`UpdateTrace`, `Evaluation`, `Checkpointed`, `Finished`) to any number
+`UpdateTrace`, `Evaluation`, `Checkpointed`, `Paused`, `Finished`) to any number
 of observers (callables taking an event). It never draws or prints anything itself. A
 `Control` lets another thread pause it, step it one update at a time, or stop it.
 
