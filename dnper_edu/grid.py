@@ -32,7 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from .config import Config
-from .errors import ConfigError
+from .errors import ConfigError, DnperError
 
 #: name -> (algo, setting overrides)
 VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
@@ -172,8 +172,9 @@ def run_grid(
     workers = workers or os.cpu_count() or 1
     notify = on_update or (lambda *a: None)
     notify(done, total, [], None)
+    failed: list[str] = []
     if backend == "ray":
-        _run_ray(todo, done, total, ray_address, workers, notify)
+        _run_ray(todo, done, total, ray_address, workers, notify, failed)
     elif backend == "local":
         with ProcessPoolExecutor(max_workers=workers) as pool:
             running = {}
@@ -185,17 +186,23 @@ def run_grid(
                 notify(done, total, [c.label for c in running.values()], None)
                 finished, _ = wait(running, return_when=FIRST_COMPLETED)
                 for future in finished:
-                    running.pop(future)
-                    result = future.result()
+                    cell = running.pop(future)
+                    try:
+                        result = future.result()
+                    except DnperError as err:  # a user-level problem with one cell: finish the others
+                        failed.append(f"{cell.label}: {err}")
+                        continue
                     done += 1
                     notify(done, total, [c.label for c in running.values()], result)
     else:
         raise ConfigError(f"--backend must be local or ray, got {backend!r}")
+    if failed:
+        raise DnperError(f"{len(failed)} of {len(todo)} cells failed, the others finished; first: {failed[0]}")
     return [json.loads((Path(c.path) / "summary.json").read_text()) for c in cells]
 
 
 def _run_ray(todo: Sequence[Cell], done: int, total: int, address: str | None, workers: int,
-             notify: Callable) -> None:
+             notify: Callable, failed: list[str]) -> None:
     try:
         import ray
     except ImportError:
@@ -212,9 +219,14 @@ def _run_ray(todo: Sequence[Cell], done: int, total: int, address: str | None, w
             notify(done, total, [c.label for c in refs.values()], None)
             ready, _ = ray.wait(list(refs), num_returns=1)
             for ref in ready:
-                refs.pop(ref)
+                cell = refs.pop(ref)
+                try:
+                    result = ray.get(ref)
+                except DnperError as err:  # Ray re-raises the task's error as a subclass of its type
+                    failed.append(f"{cell.label}: {getattr(err, 'cause', err)}")
+                    continue
                 done += 1
-                notify(done, total, [c.label for c in refs.values()], ray.get(ref))
+                notify(done, total, [c.label for c in refs.values()], result)
     finally:
         if started_here:
             ray.shutdown()

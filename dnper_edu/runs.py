@@ -36,7 +36,7 @@ from .config import Config
 from .errors import CheckpointError, ConfigError
 
 CHECKPOINT_FORMAT = "dnper-edu-checkpoint"
-CHECKPOINT_VERSION = 1
+CHECKPOINT_VERSION = 2  # 2: the python RNG state joined the checkpoint
 CHECKPOINT_NAME = "checkpoint.pt"
 
 COLUMNS = {
@@ -215,7 +215,8 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
         raise CheckpointError(f"{path} is not a dnper-edu checkpoint")
     if state.get("version") != CHECKPOINT_VERSION:
         raise CheckpointError(
-            f"{path} has checkpoint version {state.get('version')}; this dnper-edu reads version {CHECKPOINT_VERSION}"
+            f"{path} has checkpoint version {state.get('version')}; this dnper-edu reads version "
+            f"{CHECKPOINT_VERSION} (resume it with the dnper-edu that wrote it, or start the run again)"
         )
     return state
 

@@ -9,7 +9,7 @@ import pytest
 
 from dnper_edu import Trainer
 from dnper_edu.cli import main
-from dnper_edu.errors import ConfigError
+from dnper_edu.errors import ConfigError, DnperError
 from dnper_edu.grid import VARIANTS, load_budgets, parse_seeds, plan, run_grid
 from dnper_edu.metrics import convergence_episode, summarize
 from dnper_edu.paper import PAPER, decrease_rate, value_added
@@ -92,6 +92,18 @@ def test_an_interrupted_cell_resumes_from_its_checkpoint(tmp_path):
     [result] = run_grid(cells, workers=1)
     assert result["steps"] == 400
     assert list(read_run(cell.path).episodes["step"]) == [200, 400]  # continued, not restarted
+
+
+def test_a_cell_that_cannot_resume_fails_alone(tmp_path, capsys):
+    cells = plan(tmp_path, ["ddpg", "dnper"], ["Pendulum-v1"], [0], TINY)
+    broken = tmp_path / "Pendulum-v1" / "ddpg" / "seed0"
+    broken.mkdir(parents=True)
+    (broken / "config.json").write_text(json.dumps(cells[0].config))
+    (broken / "checkpoint.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(DnperError, match=r"1 of 2 cells failed.*ddpg.*seed 0.*not a readable"):
+        run_grid(cells, workers=2)
+    assert (tmp_path / "Pendulum-v1" / "dnper" / "seed0" / "summary.json").exists()  # the other cell finished
+    assert (broken / "checkpoint.pt").read_bytes() == b"not a checkpoint"  # and nothing was deleted
 
 
 def test_compare_errors_are_one_line(tmp_path, capsys):
