@@ -12,6 +12,9 @@ Per run (`run_metrics`):
 Across seeds (`summarize`): the mean with a 95% bootstrap confidence interval
 (`scipy.stats.bootstrap`, percentile method) and the interquartile mean
 (`scipy.stats.trim_mean` with 25% cut at each end), as Agarwal et al. (2021) recommend for few runs.
+
+Claims (`verdict`): whether "DNPER-DDPG is better than a baseline" holds, does not hold, or cannot
+be told from the seeds at hand, by one rule that the Reproduction page and Chapter 7 both use.
 """
 
 from __future__ import annotations
@@ -108,3 +111,48 @@ def summarize(values: Sequence[float | None], seed: int = 0) -> dict[str, Any]:
     else:
         out["ci_low"] = out["ci_high"] = out["mean"]
     return out
+
+
+HOLDS, DOES_NOT_HOLD, CANNOT_TELL = "holds", "does not hold", "cannot tell"
+
+
+def verdict(
+    ours: Sequence[float | None],
+    theirs: Sequence[float | None],
+    higher_is_better: bool,
+    censor: Sequence[float] | None = None,
+    seed: int = 0,
+) -> str:
+    r"""Does "ours is better than theirs" hold over seeds? One of `HOLDS`, `DOES_NOT_HOLD`, `CANNOT_TELL`.
+
+    ``ours`` and ``theirs`` are per-seed values (``None``: not reached). For a time to a threshold,
+    ``censor`` gives each seed's budget as ``[ours..., theirs...]``; a run that never reached the
+    threshold then counts at its budget, a lower bound of its true time.
+
+    * **holds**: every one of our runs has a value, and our 95% bootstrap interval of the mean
+      (`summarize`) lies strictly on the better side of theirs;
+    * **does not hold**: their mean is at least as good as ours, and they miss no more runs than we do;
+    * **cannot tell**: anything else (overlapping intervals, or missing runs on our side).
+    """
+    ours, theirs = list(ours), list(theirs)
+    if censor is not None:
+        censor = list(censor)
+        if len(censor) != len(ours) + len(theirs):
+            raise ValueError(f"censor needs {len(ours) + len(theirs)} budgets, got {len(censor)}")
+        filled = [c if v is None else v for v, c in zip(ours + theirs, censor, strict=True)]
+    else:
+        filled = ours + theirs
+    a, b = summarize(filled[: len(ours)], seed), summarize(filled[len(ours):], seed)
+    missing_a = sum(v is None for v in ours)
+    missing_b = sum(v is None for v in theirs)
+    if a["n"] == 0 or b["n"] == 0:
+        return CANNOT_TELL
+    sign = 1.0 if higher_is_better else -1.0
+    if missing_a == 0 and a["n"] == len(ours):
+        worst_ours = a["ci_low"] if higher_is_better else a["ci_high"]
+        best_theirs = b["ci_high"] if higher_is_better else b["ci_low"]
+        if sign * (worst_ours - best_theirs) > 0:
+            return HOLDS
+    if sign * (b["mean"] - a["mean"]) >= 0 and missing_b <= missing_a:
+        return DOES_NOT_HOLD
+    return CANNOT_TELL

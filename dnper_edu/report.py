@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from .errors import CheckpointError
-from .metrics import CONVERGENCE_TOLERANCE, CONVERGENCE_WINDOW, summarize
+from .metrics import CONVERGENCE_TOLERANCE, CONVERGENCE_WINDOW, summarize, verdict
 from .paper import ERRATA, PAPER, TABLE_NUMBERS, decrease_rate, value_added
 from .runs import read_run
 
@@ -132,6 +132,37 @@ def stats_table(env_id: str, variants: dict[str, list[dict]], order: list[str]) 
     return "\n".join(lines) + "\n", out
 
 
+CLAIMS = [  # (column, per-run value, budget of a run that never got there, higher is better)
+    ("first to the threshold (steps)", "threshold_step", "steps", False),
+    ("stable convergence (episodes)", "convergence_episode", "episodes", False),
+    ("final return", "final_return", None, True),
+]
+
+
+def verdict_table(env_id: str, variants: dict[str, list[dict]]) -> tuple[str, list[dict]]:
+    """The paper's claims against each baseline, judged by `dnper_edu.metrics.verdict`."""
+    dnper = variants.get("dnper", [])
+    header = ["DNPER-DDPG against", *[c[0] for c in CLAIMS]]
+    lines = [f"**Verdicts, {env_id}: is DNPER-DDPG better?**", "", "| " + " | ".join(header) + " |",
+             "|" + "---|" * len(header)]
+    rows = []
+    for base in BASELINES:
+        if base not in variants or not dnper:
+            continue
+        row = {"baseline": base}
+        for _column, key, budget, higher in CLAIMS:
+            ours, theirs = [r[key] for r in dnper], [r[key] for r in variants[base]]
+            censor = None if budget is None else [r[budget] for r in dnper + variants[base]]
+            row[key] = verdict(ours, theirs, higher, censor)
+        rows.append(row)
+        lines.append(f"| {base} | " + " | ".join(row[c[1]] for c in CLAIMS) + " |")
+    lines += ["", "Rule: *holds* when every DNPER-DDPG run has a value and its 95% interval of the mean lies "
+              "strictly on the better side of the baseline's; *does not hold* when the baseline's mean is at "
+              "least as good and it misses no more runs; *cannot tell* otherwise. A run that never reached the "
+              "threshold (or never became stable) counts at its budget, a lower bound on its time.", ""]
+    return "\n".join(lines) + "\n", rows
+
+
 def figure6(env_id: str, variants: dict[str, list[dict]], out: Path, order: list[str]) -> Path:
     import matplotlib
 
@@ -185,7 +216,8 @@ def write_report(grid_dir: str | Path) -> Path:
         conv_md, conv_rows = paper_table(env_id, "convergence", variants)
         rew_md, rew_rows = paper_table(env_id, "reward", variants)
         stats_md, stats = stats_table(env_id, variants, [v for v in order if v not in ABLATIONS[1:]])
-        env_parts = [stats_md, conv_md, rew_md]
+        verdict_md, verdict_rows = verdict_table(env_id, variants)
+        env_parts = [stats_md, verdict_md, conv_md, rew_md]
         ablations = [v for v in ABLATIONS if v in variants]
         if len(ablations) > 1:
             abl_md, abl_stats = stats_table(env_id, variants, ablations)
@@ -195,7 +227,8 @@ def write_report(grid_dir: str | Path) -> Path:
         (out / f"tables_{env_id}.md").write_text("\n".join(env_parts))  # for the docs to include
         fig = figure6(env_id, variants, out, order)
         parts.append(f"![Figure 6, {env_id}]({fig.name})\n")
-        results["envs"][env_id] = {"stats": stats, "convergence": conv_rows, "reward": rew_rows,
+        results["envs"][env_id] = {"stats": stats, "verdicts": verdict_rows,
+                                   "convergence": conv_rows, "reward": rew_rows,
                                    "runs": {v: [{k: r[k] for k in r if k != "cell"} for r in runs]
                                             for v, runs in variants.items()}}
     path = out / "report.md"

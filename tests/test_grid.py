@@ -11,7 +11,7 @@ from dnper_edu import Trainer
 from dnper_edu.cli import main
 from dnper_edu.errors import ConfigError, DnperError
 from dnper_edu.grid import VARIANTS, load_budgets, parse_seeds, plan, run_grid
-from dnper_edu.metrics import convergence_episode, summarize
+from dnper_edu.metrics import CANNOT_TELL, DOES_NOT_HOLD, HOLDS, convergence_episode, summarize, verdict
 from dnper_edu.paper import PAPER, decrease_rate, value_added
 from dnper_edu.runs import read_run
 
@@ -71,11 +71,12 @@ def test_compare_then_report_then_rerun_skips_finished_cells(tmp_path, capsys):
 
     assert main(["report", str(grid)]) == 0
     report = (grid / "report" / "report.md").read_text()
-    for heading in ["Table IV", "Table VII", "decrease rate", "value added", "paper: average", "IQM"]:
+    for heading in ["Table IV", "Table VII", "decrease rate", "value added", "paper: average", "IQM", "Verdicts"]:
         assert heading in report
     assert (grid / "report" / "figure6_Pendulum-v1.png").stat().st_size > 10_000
     results = json.loads((grid / "report" / "results.json").read_text())
     assert set(results["envs"]["Pendulum-v1"]["runs"]) == {"ddpg", "dnper", "ppo"}
+    assert [v["baseline"] for v in results["envs"]["Pendulum-v1"]["verdicts"]] == ["ddpg", "ppo"]
     assert main(["eval", str(grid / "Pendulum-v1" / "dnper" / "seed1"), "--episodes", "1"]) == 0
     assert main(["eval", str(grid / "Pendulum-v1" / "ppo" / "seed1"), "--episodes", "1"]) == 0
     capsys.readouterr()
@@ -147,3 +148,21 @@ def test_summarize_and_paper_arithmetic():
     assert value_added(-635, -211) == 424  # Table VII, TD3
     runs = PAPER["LunarLanderContinuous-v3"]["convergence"]["ddpg"][0]
     assert np.mean(runs) == 1004  # not the printed 1192
+
+
+def test_verdict_by_hand():
+    # ours 4000 on every seed; theirs 4000/5000: the bootstrap interval of their mean is [4200, 5000],
+    # above ours, so "faster" holds; with one of theirs at 4000 more it is (4000 + 4000 + 5000) / 3 with
+    # an interval reaching 4000: cannot tell
+    assert verdict([4000] * 5, [4000, 5000, 5000, 4000, 5000], higher_is_better=False) == HOLDS
+    assert verdict([4000] * 3, [4000, 4000, 5000], higher_is_better=False) == CANNOT_TELL
+    # their mean -147 is at least as good as our -150: the claim "higher return" does not hold
+    assert verdict([-150.0, -140.0, -160.0], [-147.0, -137.0, -157.0], higher_is_better=True) == DOES_NOT_HOLD
+    # one of our runs never reached the threshold: at most "cannot tell", even against worse runs
+    assert verdict([10.0, None, 12.0], [None, None, None], False, censor=[100] * 6) == CANNOT_TELL
+    # theirs never reached it within 100 steps, a lower bound above all of ours: holds
+    assert verdict([10.0, 11.0, 12.0], [None, None, None], False, censor=[100] * 6) == HOLDS
+    # they reach it on every seed and earlier than our censored mean (10 + 100 + 12) / 3: does not hold
+    assert verdict([10.0, None, 12.0], [20.0, 25.0, 30.0], False, censor=[100] * 6) == DOES_NOT_HOLD
+    with pytest.raises(ValueError, match="censor needs 6 budgets"):
+        verdict([1.0, 2.0, 3.0], [1.0, 2.0, 3.0], False, censor=[100])
