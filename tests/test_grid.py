@@ -166,3 +166,23 @@ def test_verdict_by_hand():
     assert verdict([10.0, None, 12.0], [20.0, 25.0, 30.0], False, censor=[100] * 6) == DOES_NOT_HOLD
     with pytest.raises(ValueError, match="censor needs 6 budgets"):
         verdict([1.0, 2.0, 3.0], [1.0, 2.0, 3.0], False, censor=[100])
+
+
+def test_verify_cell_reruns_a_committed_cell(tmp_path, capsys):
+    import importlib.util
+    from pathlib import Path
+
+    from dnper_edu.config import Config
+
+    script = Path(__file__).parents[1] / "experiments" / "verify_cell.py"
+    spec = importlib.util.spec_from_file_location("verify_cell", script)
+    verify_cell = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(verify_cell)
+    config = Config(algo="dnper", total_steps=600, learning_starts=200, eval_every=300, eval_episodes=1,
+                    checkpoint_every=0, seed=4)
+    Trainer(config, tmp_path / "cell").run()
+    assert verify_cell.main(str(tmp_path / "cell")) == 0
+    episodes = tmp_path / "cell" / "episodes.csv"
+    episodes.write_text(episodes.read_text().replace(",200,", ",201,", 1))  # row 1: step 200 -> 201
+    assert verify_cell.main(str(tmp_path / "cell")) == 1
+    assert "episodes.csv differs from row 1" in capsys.readouterr().out
