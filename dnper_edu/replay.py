@@ -60,6 +60,11 @@ class Batch(NamedTuple):
     probabilities: np.ndarray | None = None  # (B,) P(j) of eq. 12
 
 
+def rank_weights(n: int, alpha: float) -> np.ndarray:
+    r"""The numerator of eq. (12) for every rank: $D_k^\alpha = k^{-\alpha}$, $k = 1..n$, shape ``(n,)``."""
+    return np.arange(1, n + 1, dtype=np.float64) ** -alpha
+
+
 def rank_probabilities(
     n: int, alpha: float, ranks: np.ndarray | None = None, normaliser: float | None = None
 ) -> np.ndarray:
@@ -79,10 +84,9 @@ def rank_probabilities(
         $P$ of each requested rank; for ``ranks=None`` shape ``(n,)``, entry ``k - 1`` for rank ``k``,
         summing to 1.
     """
-    k = np.arange(1, n + 1, dtype=np.float64) if ranks is None else np.asarray(ranks, dtype=np.float64)
-    d_alpha = k**-alpha
+    d_alpha = rank_weights(n, alpha) if ranks is None else np.asarray(ranks, dtype=np.float64) ** -alpha
     if normaliser is None:
-        normaliser = d_alpha.sum() if ranks is None else float((np.arange(1, n + 1, dtype=np.float64) ** -alpha).sum())
+        normaliser = d_alpha.sum() if ranks is None else float(rank_weights(n, alpha).sum())
     return d_alpha / normaliser
 
 
@@ -235,7 +239,7 @@ class RankBasedReplay(UniformReplay):
         self.priority = np.zeros(self.capacity, dtype=np.float64)
         self.max_priority = 1.0  # the largest priority stored (new transitions go just above it)
         # prefix sums H[k-1] = sum_{i<=k} i^-alpha: the unnormalised CDF of eq. (12) at every size
-        self._cum_d_alpha = np.cumsum(np.arange(1, self.capacity + 1, dtype=np.float64) ** -self.alpha)
+        self._cum_d_alpha = np.cumsum(rank_weights(self.capacity, self.alpha))
         self._order = np.zeros(0, dtype=np.int64)  # slots by rank at the last sort
         self._position = np.full(self.capacity, -1, dtype=np.int64)  # slot -> index in _order
         self._new_since_sort: list[int] = []  # slots added since the last sort, oldest first
