@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-SCRIPTS = ["sampler.py", "throughput.py", "time_to_solve.py", "tui_overhead.py", "refresh_learning.py"]
+SCRIPTS = ["sampler.py", "throughput.py", "time_to_solve.py", "tui_overhead.py"]
 
 
 def main() -> int:

@@ -98,7 +98,7 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true")
     args = parser.parse_args()
     torch.set_num_threads(1)
-    seeds, max_steps, eval_every = ([0], 1000, 500) if args.quick else ([0, 1, 2], 30_000, 1000)
+    seeds, max_steps, eval_every = ([0], 1500, 500) if args.quick else ([0, 1, 2], 30_000, 1000)
     runners = [solve_dnper]
     try:
         import stable_baselines3  # noqa: F401

@@ -32,7 +32,8 @@ from .errors import ConfigError, NumericalError
 from .losses import actor_loss, critic_loss
 from .networks import Actor, Critics
 from .priority import dnper_priority, td_priority
-from .replay import RankBasedReplay, UniformReplay
+from .replay import RankBasedReplay, SortedRankReplay, UniformReplay
+from .seeding import torch_generator
 from .targets import clipped_target, soft_update, target_actions, td_error, td_target
 
 
@@ -81,28 +82,19 @@ def resolve_spec(config: Config) -> AlgoSpec:
         changes["policy_delay"] = config.policy_delay
     spec = replace(spec, **changes)
     if spec.priority is not None and spec.replay == "uniform":
-        spec = replace(spec, replay="rank")
+        replay = "replay uniform" if config.replay == "uniform" else f"algo {config.algo} (uniform replay)"
+        raise ConfigError(
+            f"priority {config.priority} needs rank-based replay, but {replay} has none: "
+            "drop the priority or set replay rank"
+        )
     return spec
 
 
-def sampler_refresh(config: Config) -> int:
-    """Batches between re-sorts of the ranks: the setting, or 1% of the capacity when it is 0.
-
-    Measured on Pendulum-v1 (seeds 0-4, benchmarks/results/refresh_learning.md): re-sorting every
-    1, 10, 100 or 1000 batches learns alike, so the default keeps the sort's cost per batch flat
-    as the buffer grows (the order is never older than 1% of the buffer's turnover).
-    """
-    return config.sampler_refresh or max(1, config.buffer_size // 100)
-
-
-def make_replay(spec: AlgoSpec, config: Config, obs_dim: int, act_dim: int) -> UniformReplay:
-    """The replay buffer an algorithm uses, seeded from the run's seed."""
-    seed = config.seed + 1
+def make_replay(spec: AlgoSpec, config: Config, obs_dim: int, act_dim: int, seed: int | None = None) -> UniformReplay:
+    """The replay buffer an algorithm uses; ``seed`` seeds its sampler."""
     if spec.replay == "rank":
-        return RankBasedReplay(
-            config.buffer_size, obs_dim, act_dim, alpha=config.alpha,
-            refresh_every=sampler_refresh(config), seed=seed,
-        )
+        kind = {"indexed": RankBasedReplay, "sorted": SortedRankReplay}[config.rank_sampler]
+        return kind(config.buffer_size, obs_dim, act_dim, alpha=config.alpha, seed=seed)
     return UniformReplay(config.buffer_size, obs_dim, act_dim, seed=seed)
 
 
@@ -127,9 +119,9 @@ class Agent:
     ) -> None:
         self.spec = spec
         self.config = config
-        torch.manual_seed(config.seed)  # network initialisation
-        self.actor = Actor(obs_dim, action_low, action_high, config.hidden_sizes)
-        self.critics = Critics(obs_dim, self.actor.act_dim, spec.n_critics, config.hidden_sizes)
+        init = torch_generator(config.seed, "networks")  # the initial weights: the run's own stream
+        self.actor = Actor(obs_dim, action_low, action_high, config.hidden_sizes, generator=init)
+        self.critics = Critics(obs_dim, self.actor.act_dim, spec.n_critics, config.hidden_sizes, generator=init)
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critics_target = copy.deepcopy(self.critics).requires_grad_(False)
         self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=config.actor_lr, fused=True)
@@ -138,7 +130,7 @@ class Agent:
         # eq. (5)-(6) act on both targets at once: theta' <- tau theta + (1 - tau) theta'
         self._target_params = [*self.actor_target.parameters(), *self.critics_target.parameters()]
         self._online_params = [*self.actor.parameters(), *self.critics.parameters()]
-        self.generator = torch.Generator().manual_seed(config.seed + 2)  # target-policy noise
+        self.generator = torch_generator(config.seed, "target_noise")  # target-policy noise of eq. 8-9
         self.n_updates = 0
         self.priority_fn: Callable[[torch.Tensor, torch.Tensor], torch.Tensor] | None = {
             None: None,

@@ -59,9 +59,16 @@ class Config:
     target_noise_clip: float = _setting(0.5, "clip of the target-policy noise (TD3: 0.5)", ge=0.0)
     alpha: float = _setting(0.7, "rank prioritisation exponent of eq. 12 (Schaul et al.: 0.7)", ge=0.0)
     beta0: float = _setting(0.5, "initial IS exponent of eq. 13, annealed to 1 (Schaul et al.: 0.5)", ge=0.0, le=1.0)
+    beta_steps: int | None = _setting(
+        None, "steps over which beta anneals to 1 (None: total_steps, fixed in config.json when the run starts)",
+        gt=0,
+    )
     priority_eps: float = _setting(1e-6, "epsilon of eq. 14", ge=0.0)
-    sampler_refresh: int = _setting(
-        0, "batches between re-sorts of the ranks (1 = exact; 0 = buffer_size // 100, measured)", ge=0
+    rank_sampler: str = _setting(
+        "indexed",
+        "how rank-based replay finds the slot of a drawn rank: indexed (an exact order kept up to date, fast) "
+        "or sorted (sort before every batch: the textbook reference, slow for big buffers); same batches",
+        choices=("indexed", "sorted"),
     )
 
     # -- algorithm overrides, for ablations ---------------------------------------------------
@@ -92,6 +99,11 @@ class Config:
             raise ConfigError(
                 f"learning_starts must be at least batch_size ({self.batch_size}), got {self.learning_starts}"
             )
+        if self.algo != "ppo" and self.learning_starts >= self.total_steps:
+            raise ConfigError(
+                f"learning_starts ({self.learning_starts}) must be below total_steps ({self.total_steps}): "
+                "the run would end before its first update"
+            )
 
     # -- conversion -----------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
@@ -100,10 +112,21 @@ class Config:
         return d
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> Config:
-        """Build a config from a mapping; unknown keys are an error (a typo must not be ignored)."""
+    def from_dict(cls, data: dict[str, Any], legacy: bool = False) -> Config:
+        """Build a config from a mapping; unknown keys are an error (a typo must not be ignored).
+
+        A config written by dnper-edu 0.1 (its rank sampler was approximate: ``sampler_refresh``) is
+        refused with one line, or read with that setting dropped if ``legacy`` (to plot old runs).
+        """
         if not isinstance(data, dict):
             raise ConfigError(f"a config must be a mapping of settings, got {type(data).__name__}")
+        if "sampler_refresh" in data:
+            if not legacy:
+                raise ConfigError(
+                    "this run was written by dnper-edu 0.1, whose rank sampler was approximate "
+                    f"(sampler_refresh={data['sampler_refresh']}); it can be read but not resumed: start it again"
+                )
+            data = {k: v for k, v in data.items() if k != "sampler_refresh"}
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(data) - known)
         if unknown:
@@ -111,8 +134,8 @@ class Config:
         return cls(**data)
 
     @classmethod
-    def load(cls, path: str | Path) -> Config:
-        """Read a config from a JSON file."""
+    def load(cls, path: str | Path, legacy: bool = False) -> Config:
+        """Read a config from a JSON file (``legacy``: see `from_dict`)."""
         path = Path(path)
         try:
             data = json.loads(path.read_text())
@@ -120,7 +143,7 @@ class Config:
             raise ConfigError(f"config file {path} does not exist") from None
         except (json.JSONDecodeError, UnicodeDecodeError) as err:
             raise ConfigError(f"config file {path} is not valid JSON: {err}") from None
-        return cls.from_dict(data)
+        return cls.from_dict(data, legacy=legacy)
 
     def save(self, path: str | Path) -> None:
         Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n")

@@ -27,3 +27,7 @@ class CheckpointError(DnperError):
 
 class NumericalError(DnperError):
     """Training produced a NaN or infinite value; the message names the step and quantity."""
+
+
+class RunFolderError(DnperError):
+    """A run folder cannot be written (missing parent, permission, full disk) or is in use."""

@@ -16,11 +16,12 @@ from .config import Config
 from .envs import env_info, make_env
 from .errors import CheckpointError
 from .runs import RunDir
+from .seeding import episode_seed
 
 
 def evaluation_seed(run_seed: int, episode: int) -> int:
     """The reset seed of evaluation episode ``episode`` of a run with seed ``run_seed``."""
-    return int(np.random.SeedSequence([run_seed, 0xE7A1, episode]).generate_state(1)[0])
+    return episode_seed(run_seed, "evaluation", episode)
 
 
 def evaluate(agent: Agent, env: gym.Env, episodes: int, run_seed: int) -> np.ndarray:

@@ -9,6 +9,12 @@ $Q_i(s, a \mid \theta^{Q_i})$.
   own initial weights, stored as stacked weight tensors so that all $K$ are evaluated by
   one batched matrix product: one module, one optimiser, one soft update.
 
+Initialisation: PyTorch's default for linear layers, every weight and bias uniform in
+$\pm 1/\sqrt{n_{in}}$, drawn from the run's own generator (``generator``) so that building a network
+leaves torch's global random state alone. (Lillicrap et al. draw the *last* layers from
+$\pm 3\cdot10^{-3}$ so that the first actions and Q-values start near zero; this package keeps the
+default for every layer, see the notes on the paper.)
+
 Shapes: states ``(B, obs_dim)``, actions ``(B, act_dim)``; critics return ``(K, B)``.
 """
 
@@ -23,11 +29,21 @@ import torch
 from torch import nn
 
 
-def mlp(sizes: Sequence[int]) -> nn.Sequential:
+def init_uniform_(weight: torch.Tensor, bias: torch.Tensor, n_in: int, generator: torch.Generator | None) -> None:
+    r"""PyTorch's default initialisation of a linear layer, $\mathcal{U}(\pm 1/\sqrt{n_{in}})$, from ``generator``."""
+    bound = 1.0 / math.sqrt(n_in)
+    with torch.no_grad():
+        weight.uniform_(-bound, bound, generator=generator)
+        bias.uniform_(-bound, bound, generator=generator)
+
+
+def mlp(sizes: Sequence[int], generator: torch.Generator | None = None) -> nn.Sequential:
     """A ReLU multilayer perceptron with the given layer widths (no activation after the last)."""
     layers: list[nn.Module] = []
     for i, (n_in, n_out) in enumerate(itertools.pairwise(sizes)):
-        layers.append(nn.Linear(n_in, n_out))
+        layer = nn.Linear(n_in, n_out, device="meta").to_empty(device="cpu")  # no draw from the global RNG
+        init_uniform_(layer.weight, layer.bias, n_in, generator)
+        layers.append(layer)
         if i < len(sizes) - 2:
             layers.append(nn.ReLU())
     return nn.Sequential(*layers)
@@ -41,6 +57,7 @@ class Actor(nn.Module):
         action_low: lower bound of each action dimension, shape ``(act_dim,)``.
         action_high: upper bound of each action dimension, shape ``(act_dim,)``.
         hidden_sizes: widths of the hidden layers.
+        generator: the random generator of the initial weights.
     """
 
     def __init__(
@@ -49,13 +66,14 @@ class Actor(nn.Module):
         action_low: np.ndarray,
         action_high: np.ndarray,
         hidden_sizes: Sequence[int] = (256, 256),
+        generator: torch.Generator | None = None,
     ) -> None:
         super().__init__()
         low = torch.as_tensor(np.asarray(action_low, dtype=np.float32))
         high = torch.as_tensor(np.asarray(action_high, dtype=np.float32))
         assert low.ndim == 1 and low.shape == high.shape, "action bounds must be (act_dim,)"
         self.act_dim = int(low.shape[0])
-        self.net = mlp([obs_dim, *hidden_sizes, self.act_dim])
+        self.net = mlp([obs_dim, *hidden_sizes, self.act_dim], generator)
         self.register_buffer("action_scale", (high - low) / 2.0)
         self.register_buffer("action_bias", (high + low) / 2.0)
 
@@ -71,11 +89,11 @@ class EnsembleLinear(nn.Module):
     `torch.nn.Linear` (uniform in $\pm 1/\sqrt{n_{in}}$), independently.
     """
 
-    def __init__(self, k: int, n_in: int, n_out: int) -> None:
+    def __init__(self, k: int, n_in: int, n_out: int, generator: torch.Generator | None = None) -> None:
         super().__init__()
-        bound = 1.0 / math.sqrt(n_in)
-        self.weight = nn.Parameter(torch.empty(k, n_in, n_out).uniform_(-bound, bound))
-        self.bias = nn.Parameter(torch.empty(k, 1, n_out).uniform_(-bound, bound))
+        self.weight = nn.Parameter(torch.empty(k, n_in, n_out))
+        self.bias = nn.Parameter(torch.empty(k, 1, n_out))
+        init_uniform_(self.weight, self.bias, n_in, generator)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return torch.baddbmm(self.bias, x, self.weight)
@@ -89,10 +107,16 @@ class Critics(nn.Module):
         act_dim: number of action dimensions.
         n_critics: $K$ (1 for DDPG / PER-DDPG, 2 for TD3 / DNPER-DDPG).
         hidden_sizes: widths of the hidden layers of every critic.
+        generator: the random generator of the initial weights.
     """
 
     def __init__(
-        self, obs_dim: int, act_dim: int, n_critics: int = 2, hidden_sizes: Sequence[int] = (256, 256)
+        self,
+        obs_dim: int,
+        act_dim: int,
+        n_critics: int = 2,
+        hidden_sizes: Sequence[int] = (256, 256),
+        generator: torch.Generator | None = None,
     ) -> None:
         super().__init__()
         self.n_critics = int(n_critics)
@@ -100,7 +124,7 @@ class Critics(nn.Module):
         self.act_dim = int(act_dim)
         sizes = [obs_dim + act_dim, *hidden_sizes, 1]
         self.layers = nn.ModuleList(
-            EnsembleLinear(self.n_critics, n_in, n_out) for n_in, n_out in itertools.pairwise(sizes)
+            EnsembleLinear(self.n_critics, n_in, n_out, generator) for n_in, n_out in itertools.pairwise(sizes)
         )
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:

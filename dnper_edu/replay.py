@@ -3,8 +3,8 @@ r"""Experience replay: uniform (DDPG, TD3) and rank-based prioritized (PER-DDPG,
 Rank-based prioritized replay (Schaul et al., 2016, Section 3.3), as DNPER-DDPG uses it:
 
 * every stored transition $j$ has a priority $p_j$ (eq. 14, or $|\delta_j|$);
-  $\mathrm{rank}(j) = 1$ for the highest priority. Only the *order* matters, so priorities
-  may be negative (eq. 14 adds the raw reward).
+  $\mathrm{rank}(j) = 1$ for the highest priority, equal priorities ranked by slot (lowest first).
+  Only the *order* matters, so priorities may be negative (eq. 14 adds the raw reward).
 * eq. (12), `rank_probabilities`: with $D_j = 1/\mathrm{rank}(j)$,
 
   $$
@@ -13,26 +13,29 @@ Rank-based prioritized replay (Schaul et al., 2016, Section 3.3), as DNPER-DDPG 
 
   (the paper prints $D_j$ without the exponent in the numerator; then $P$ would not
   sum to one. This is Schaul et al.'s form.)
-* stratified sampling: the cumulative distribution over ranks is cut into ``batch_size`` segments
-  of equal probability and one rank is drawn in each (inverse CDF of a stratified uniform).
+* stratified sampling (`stratified_ranks`): the cumulative distribution over ranks is cut into
+  ``batch_size`` segments of equal probability and one rank is drawn in each (inverse CDF of a
+  stratified uniform).
 * eq. (13), `importance_weights`: $W_j = (S \cdot P(j))^{-\beta}$, divided by the
   largest weight of the minibatch so that $W_j \in (0, 1]$ (as Schaul et al. do; the paper
   leaves it unnormalised). $S$ is the number of stored transitions. $\beta$ is
   annealed from $\beta_0$ to 1 over training (`beta_by_step`).
-* a new transition gets the current maximum priority (one floating-point step above it, so that
-  the newest is strictly first): every transition is ranked first when it arrives and is soon
-  replayed at least once.
+* a new transition gets the maximum priority seen so far (one floating-point step above it, so that
+  the newest is strictly first): every transition is ranked first when it arrives and is replayed
+  at least once; from then on it ranks by the priority written back.
+* a slot drawn twice in one batch gets the **mean** of its copies' new priorities
+  (`merge_duplicates`): the copies differ only by the target-policy noise of eq. 8-9, so their mean
+  is the better estimate; the maximum would push the most-replayed slots (the top ranks, the ones
+  drawn twice) further up on noise alone.
 * when the buffer is full the oldest transition is overwritten (a ring).
 
-The normaliser $\sum_{k=1}^{S} k^{-\alpha}$ is a prefix sum, computed once for the
-capacity, so the distribution is exact for every fill level $S$.
+Two samplers draw exactly the same batches:
 
-``refresh_every`` ($K$) chooses how often the order over ranks is recomputed. ``K = 1``
-sorts before every batch: the exact sampler. ``K > 1`` keeps the order of the last sort for
-up to $K$ batches (Schaul et al. re-sort only now and then too): transitions added since then
-are placed first, newest first; the transitions they overwrote leave the order; priority updates
-take effect at the next sort. The order a batch is drawn from is never more than $K$
-batches old, and every stored transition always has exactly one rank.
+* `SortedRankReplay`, the textbook: sort every priority before each batch, then read the drawn
+  ranks off the sorted list. Simple, exact, and $O(S \log S)$ per batch.
+* `RankBasedReplay`, the one training uses: the same order, kept up to date by
+  `dnper_edu.rank_order.RankOrder` for the few priorities that change between batches. Exact
+  too (a test draws identical batches from both), at about the cost of the changes.
 """
 
 from __future__ import annotations
@@ -41,6 +44,9 @@ from typing import NamedTuple
 
 import numpy as np
 import torch
+
+from .errors import CheckpointError
+from .rank_order import InverseCDF, RankOrder, sorted_order
 
 
 class Batch(NamedTuple):
@@ -109,6 +115,46 @@ def importance_weights(probabilities: np.ndarray, n: int, beta: float) -> np.nda
     return weights / weights.max()
 
 
+def stratified_uniforms(batch_size: int, rng: np.random.Generator) -> np.ndarray:
+    r"""$u_k \sim \mathcal{U}[k/M, (k+1)/M)$ for $k = 0..M-1$: one uniform in each of $M$ equal segments."""
+    return (np.arange(batch_size) + rng.random(batch_size)) / batch_size
+
+
+def stratified_ranks(cumulative: np.ndarray, batch_size: int, rng: np.random.Generator) -> np.ndarray:
+    r"""One rank per segment of equal probability: the draw of eq. (12) over ranks.
+
+    The rank of segment $k$ is the inverse of the cumulative distribution at $u_k$: the first rank
+    whose cumulative probability exceeds $u_k$.
+
+    Args:
+        cumulative: $\sum_{i \le k} D_i^\alpha$ for $k = 1..S$, shape ``(S,)``.
+        batch_size: the number of segments and draws $M$.
+        rng: the sampler's generator ($M$ uniforms per batch).
+
+    Returns:
+        0-based ranks (rank 1 is 0), one per segment, non-decreasing, shape ``(M,)``.
+    """
+    u = stratified_uniforms(batch_size, rng)
+    rank_index = np.searchsorted(cumulative, u * cumulative[-1], side="right")
+    return np.minimum(rank_index, cumulative.shape[0] - 1)
+
+
+def merge_duplicates(indices: np.ndarray, priorities: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each slot once (sorted), with the mean of the new priorities of its copies in the batch."""
+    by_slot = indices.argsort(kind="stable")
+    slots, values = indices[by_slot], priorities[by_slot]
+    first = np.empty(slots.shape[0], dtype=bool)
+    first[:1] = True
+    np.not_equal(slots[1:], slots[:-1], out=first[1:])
+    if first.all():
+        return slots, values
+    starts = np.flatnonzero(first)
+    counts = np.empty_like(starts)
+    counts[:-1] = starts[1:] - starts[:-1]
+    counts[-1] = slots.shape[0] - starts[-1]
+    return slots[starts], np.add.reduceat(values, starts) / counts
+
+
 def beta_by_step(step: int, total_steps: int, beta0: float) -> float:
     r"""Linear annealing of $\beta$ from $\beta_0$ at step 0 to 1 at ``total_steps``."""
     fraction = min(1.0, step / max(1, total_steps))
@@ -166,13 +212,13 @@ class UniformReplay:
 
     def _gather(self, indices: np.ndarray, **extra) -> Batch:
         self.last_indices = indices
-        rows, c = torch.from_numpy(self.data[indices]), self._columns
+        rows, c, tensor = self.data[indices], self._columns, torch.from_numpy
         return Batch(
-            obs=rows[:, c["obs"]],
-            action=rows[:, c["action"]],
-            reward=rows[:, c["reward"]],
-            next_obs=rows[:, c["next_obs"]],
-            terminated=rows[:, c["terminated"]],
+            obs=tensor(rows[:, c["obs"]]),
+            action=tensor(rows[:, c["action"]]),
+            reward=tensor(rows[:, c["reward"]]),
+            next_obs=tensor(rows[:, c["next_obs"]]),
+            terminated=tensor(rows[:, c["terminated"]]),
             indices=indices,
             **extra,
         )
@@ -210,83 +256,47 @@ class UniformReplay:
         self.rng.bit_generator.state = state["rng"]
 
 
-class RankBasedReplay(UniformReplay):
-    r"""Rank-based prioritized replay: eq. (12) sampling, eq. (13) weights.
+class SortedRankReplay(UniformReplay):
+    r"""Rank-based prioritized replay, the textbook way: sort, then draw (the reference).
+
+    Before every batch, sort the stored slots by priority (rank 1 first), draw one rank per segment
+    (eq. 12), read the slots at those ranks off the sorted list and weight them (eq. 13).
 
     Args:
         capacity: the buffer size (the paper's $S$ at capacity: 10 000).
         obs_dim: size of an observation.
         act_dim: number of action dimensions.
         alpha: prioritisation exponent $\alpha$ of eq. (12); 0 is uniform over ranks.
-        refresh_every: $K$, how many batches an order over ranks is reused (1 = exact).
         seed: seed of the sampler's random generator.
     """
 
     prioritized = True
+    sampler = "sorted"
 
     def __init__(
-        self,
-        capacity: int,
-        obs_dim: int,
-        act_dim: int,
-        alpha: float = 0.7,
-        refresh_every: int = 1,
-        seed: int | None = None,
+        self, capacity: int, obs_dim: int, act_dim: int, alpha: float = 0.7, seed: int | None = None
     ) -> None:
         super().__init__(capacity, obs_dim, act_dim, seed)
         self.alpha = float(alpha)
-        self.refresh_every = int(refresh_every)
         self.priority = np.zeros(self.capacity, dtype=np.float64)
-        self.max_priority = 1.0  # the largest priority stored (new transitions go just above it)
+        self.max_priority = 1.0  # the largest priority ever stored (new transitions go just above it)
         # prefix sums H[k-1] = sum_{i<=k} i^-alpha: the unnormalised CDF of eq. (12) at every size
         self._cum_d_alpha = np.cumsum(rank_weights(self.capacity, self.alpha))
-        self._order = np.zeros(0, dtype=np.int64)  # slots by rank at the last sort
-        self._position = np.full(self.capacity, -1, dtype=np.int64)  # slot -> index in _order
-        self._new_since_sort: list[int] = []  # slots added since the last sort, oldest first
-        self._removed: list[int] = []  # indices in _order whose transition was overwritten since
-        self._samples_since_sort = 0
         self.last_weights: np.ndarray | None = None
         self.last_ranks: np.ndarray | None = None
         self.last_probabilities: np.ndarray | None = None
+        self._draw = stratified_ranks
 
     def add(
         self, obs: np.ndarray, action: np.ndarray, reward: float, next_obs: np.ndarray, terminated: bool
     ) -> int:
+        """Store a transition at the maximum priority (strictly first); returns its slot."""
         slot = super().add(obs, action, reward, next_obs, terminated)
-        if self._position[slot] >= 0:  # the overwritten transition leaves the last sort's order
-            self._removed.append(int(self._position[slot]))
-            self._position[slot] = -1
-        self.max_priority = float(np.nextafter(self.max_priority, np.inf))  # newest strictly first
+        old = self.priority[slot]  # the overwritten transition's, when the ring is full
+        self.max_priority = float(np.nextafter(self.max_priority, np.inf))
         self.priority[slot] = self.max_priority
-        self._new_since_sort.append(slot)
+        self._written(np.array([slot]), np.array([old]))
         return slot
-
-    def sorted_slots(self) -> np.ndarray:
-        """Stored slots from rank 1 (highest priority) to rank S."""
-        return np.argsort(-self.priority[: self.size])
-
-    def _sort(self) -> None:
-        self._order = self.sorted_slots()
-        self._position[self._order] = np.arange(self._order.shape[0])
-        self._new_since_sort = []
-        self._removed = []
-        self._samples_since_sort = 0
-        self.max_priority = float(self.priority[: self.size].max())
-
-    def _slots_of_ranks(self, rank_index: np.ndarray) -> np.ndarray:
-        """Slots at 0-based ranks: new transitions first (newest first), then the last sort's
-        order without the transitions overwritten since."""
-        if not self._new_since_sort:
-            return self._order[rank_index]
-        recent = np.asarray(self._new_since_sort[::-1], dtype=np.int64)
-        m = recent.shape[0]
-        k = np.maximum(rank_index - m, 0)  # index into the order with the removed entries skipped
-        if self._removed:
-            removed = np.sort(np.asarray(self._removed, dtype=np.int64))
-            # the k-th entry not removed sits at k + #{i : removed_i - i <= k}
-            k = k + np.searchsorted(removed - np.arange(removed.shape[0]), k, side="right")
-        k = np.minimum(k, self._order.shape[0] - 1)  # (np.where evaluates both branches)
-        return np.where(rank_index < m, recent[np.minimum(rank_index, m - 1)], self._order[k])
 
     def sample(self, batch_size: int, beta: float = 1.0) -> Batch:
         r"""Draw one rank in each of ``batch_size`` equal-probability segments (eq. 12) and weight
@@ -294,18 +304,12 @@ class RankBasedReplay(UniformReplay):
         n = self.size
         if n == 0:
             raise ValueError("cannot sample from an empty replay buffer")
-        due = self._samples_since_sort % self.refresh_every == 0
-        if due or self._order.shape[0] == 0 or len(self._new_since_sort) >= n:
-            self._sort()
-        self._samples_since_sort += 1
         cum = self._cum_d_alpha[:n]
-        total = cum[-1]
-        u = (np.arange(batch_size) + self.rng.random(batch_size)) / batch_size  # one per segment
-        rank_index = np.minimum(np.searchsorted(cum, u * total, side="right"), n - 1)
+        rank_index = self._draw(cum, batch_size, self.rng)
         ranks = rank_index + 1
-        probabilities = rank_probabilities(n, self.alpha, ranks, normaliser=total)  # eq. (12)
+        probabilities = rank_probabilities(n, self.alpha, ranks, normaliser=cum[-1])  # eq. (12)
         weights = importance_weights(probabilities, n, beta)  # eq. (13)
-        indices = self._slots_of_ranks(rank_index)
+        indices = self._slots_at(rank_index)
         self.last_weights, self.last_ranks, self.last_probabilities = weights, ranks, probabilities
         return self._gather(
             indices,
@@ -315,13 +319,28 @@ class RankBasedReplay(UniformReplay):
         )
 
     def update_priorities(self, indices: np.ndarray, priorities: np.ndarray) -> None:
-        """Write the new priorities (eq. 14 or $|\\delta|$) of the sampled slots."""
+        r"""Write the new priorities (eq. 14 or $|\delta|$) of the sampled slots; a slot drawn
+        several times gets the mean of its copies (`merge_duplicates`)."""
         priorities = np.asarray(priorities, dtype=np.float64)
         assert indices.shape == priorities.shape, "one priority per sampled index"
-        if not np.all(np.isfinite(priorities)):
+        if not np.isfinite(priorities).all():
             raise FloatingPointError("priority is NaN or infinite; the buffer keeps its previous priorities")
-        self.priority[indices] = priorities
-        self.max_priority = max(self.max_priority, float(priorities.max()))
+        slots, values = merge_duplicates(np.asarray(indices, dtype=np.int64), priorities)
+        old = self.priority[slots]
+        self.priority[slots] = values
+        self.max_priority = max(self.max_priority, float(values.max()))
+        self._written(slots, old)
+
+    # -- the order over ranks: what the fast sampler replaces ---------------------------------
+    def sorted_slots(self) -> np.ndarray:
+        """Stored slots from rank 1 (highest priority) to rank S."""
+        return sorted_order(self.priority, self.size)
+
+    def _slots_at(self, rank_index: np.ndarray) -> np.ndarray:
+        return self.sorted_slots()[rank_index]
+
+    def _written(self, slots: np.ndarray, old: np.ndarray) -> None:
+        """``slots`` got new priorities (they had ``old``): the sorted sampler needs no bookkeeping."""
 
     # -- what a viewer needs ----------------------------------------------------------------
     def priorities(self) -> np.ndarray:
@@ -329,39 +348,77 @@ class RankBasedReplay(UniformReplay):
         return self.priority[: self.size].copy()
 
     def ranks(self) -> np.ndarray:
-        """Current exact rank of every stored slot (1 = highest priority), shape ``(S,)``."""
+        """Current rank of every stored slot (1 = highest priority): the order the next batch is
+        drawn from, shape ``(S,)``."""
         ranks = np.empty(self.size, dtype=np.int64)
         ranks[self.sorted_slots()] = np.arange(1, self.size + 1)
         return ranks
 
     def probabilities(self) -> np.ndarray:
-        """$P(j)$ of eq. (12) for every stored slot under the current exact ranks, shape ``(S,)``."""
+        """$P(j)$ of eq. (12) for every stored slot under the current ranks, shape ``(S,)``."""
         return rank_probabilities(self.size, self.alpha)[self.ranks() - 1]
 
     # -- checkpointing -------------------------------------------------------------------------
     def state_dict(self) -> dict:
         state = super().state_dict()
-        n = self.size
         state.update(
-            priority=torch.from_numpy(self.priority[:n].copy()),
+            priority=torch.from_numpy(self.priority[: self.size].copy()),
             max_priority=self.max_priority,
-            order=torch.from_numpy(self._order.copy()),
-            new_since_sort=list(self._new_since_sort),
-            removed=list(self._removed),
-            samples_since_sort=self._samples_since_sort,
+            sampler="exact",  # both samplers draw the same batches from the same state
         )
         return state
 
     def load_state_dict(self, state: dict) -> None:
+        if state.get("sampler") != "exact":
+            raise CheckpointError(
+                "this checkpoint's replay buffer was written by the approximate rank sampler of dnper-edu 0.1 "
+                "and cannot be resumed exactly; start the run again"
+            )
         super().load_state_dict(state)
-        n = self.size
-        self.priority[:n] = state["priority"].numpy()
+        self.priority[: self.size] = state["priority"].numpy()
         self.max_priority = float(state["max_priority"])
-        self._order = state["order"].numpy().copy()
-        self._position[:] = -1
-        self._position[self._order] = np.arange(self._order.shape[0])
-        self._new_since_sort = [int(s) for s in state["new_since_sort"]]
-        self._removed = [int(i) for i in state["removed"]]
-        for slot in self._new_since_sort:
-            self._position[slot] = -1
-        self._samples_since_sort = int(state["samples_since_sort"])
+
+
+class RankBasedReplay(SortedRankReplay):
+    r"""Rank-based prioritized replay as training uses it: `SortedRankReplay`'s batches, without
+    sorting before each one.
+
+    A `dnper_edu.rank_order.RankOrder` keeps the exact order of the priorities up to date from the
+    slots written since the last batch (the new transition, the 64 written back), so a batch costs
+    about $O(\sqrt{S})$ instead of $O(S \log S)$. Same arguments as `SortedRankReplay`.
+    """
+
+    sampler = "indexed"
+
+    def __init__(
+        self, capacity: int, obs_dim: int, act_dim: int, alpha: float = 0.7, seed: int | None = None
+    ) -> None:
+        super().__init__(capacity, obs_dim, act_dim, alpha, seed)
+        self._order = RankOrder(self.priority)
+        self.inverse_cdf_min = 2**16  # from this capacity on, a full buffer draws through InverseCDF
+        self._inverse_cdf: InverseCDF | None = None
+
+    def sample(self, batch_size: int, beta: float = 1.0) -> Batch:
+        if self.size == self.capacity and self.capacity >= self.inverse_cdf_min:
+            self._draw = self._draw_full
+        return super().sample(batch_size, beta)
+
+    def _draw_full(self, cumulative: np.ndarray, batch_size: int, rng: np.random.Generator) -> np.ndarray:
+        """`stratified_ranks` of a full buffer, without a binary search over all $S$ ranks."""
+        if self._inverse_cdf is None:
+            self._inverse_cdf = InverseCDF(cumulative)
+        u = stratified_uniforms(batch_size, rng)
+        return np.minimum(self._inverse_cdf.count_at_most(u), cumulative.shape[0] - 1)
+
+    def sorted_slots(self) -> np.ndarray:
+        return self._order.order()
+
+    def _slots_at(self, rank_index: np.ndarray) -> np.ndarray:
+        return self._order.slots_at(rank_index)
+
+    def _written(self, slots: np.ndarray, old: np.ndarray) -> None:
+        self._order.changed(slots, old, self.size)
+
+    def load_state_dict(self, state: dict) -> None:
+        super().load_state_dict(state)
+        self._order.rebuild(self.size)

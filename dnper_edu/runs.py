@@ -10,16 +10,28 @@ r"""A run's folder: its config, its logs, its checkpoint.
                        priority_max, beta
       eval.csv         step, episode, mean_return, std_return            one row per evaluation
       checkpoint.pt    the latest checkpoint (networks, optimisers, buffer, noise, RNGs, counters)
+      .lock            held (an OS file lock) by the one process training the run; names its PID
 
 The CSV files are append-only and flushed after every row. A checkpoint records how many rows each
 file had, so resuming drops the rows written after it and no step appears twice. Checkpoints are
 written atomically (temporary file, fsync, rename) and read with ``torch.load(weights_only=True)``:
 loading one can never run code.
+
+One process at a time trains a run folder: `RunDir.lock` takes an OS lock on ``.lock``
+(``fcntl.flock``), which the kernel releases when the process ends however it ends, so a lock
+left by a dead process never blocks anyone. A second trainer is refused with one line naming the
+process that holds the folder.
+
+A folder that cannot be written (its parent missing, no permission, the disk full) is a
+`dnper_edu.errors.RunFolderError` naming the folder and the reason; when writing a checkpoint
+fails, the previous one is left untouched and the message says where it is.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import errno
 import math
 import os
 import pickle
@@ -33,10 +45,15 @@ import numpy as np
 import torch
 
 from .config import Config
-from .errors import CheckpointError, ConfigError
+from .errors import CheckpointError, ConfigError, RunFolderError
+
+try:
+    import fcntl
+except ImportError:  # Windows: no advisory locks; the folder is then not protected
+    fcntl = None  # type: ignore[assignment]
 
 CHECKPOINT_FORMAT = "dnper-edu-checkpoint"
-CHECKPOINT_VERSION = 2  # 2: the python RNG state joined the checkpoint
+CHECKPOINT_VERSION = 3  # 2: the python RNG state; 3: exact rank sampler, independent per-role streams
 CHECKPOINT_NAME = "checkpoint.pt"
 
 COLUMNS = {
@@ -64,8 +81,11 @@ class CsvLog:
         self.n_rows = count_rows(self.path)
 
     def write(self, row: dict[str, Any]) -> None:
-        self._writer.writerow([_fmt(row.get(c)) for c in self.columns])
-        self._file.flush()
+        try:
+            self._writer.writerow([_fmt(row.get(c)) for c in self.columns])
+            self._file.flush()
+        except OSError as err:
+            raise RunFolderError(f"cannot write a row of {self.path} ({_reason(err)})") from None
         self.n_rows += 1
 
     def close(self) -> None:
@@ -129,20 +149,63 @@ class RunDir:
                 f"{self.path} already holds a run; resume it with --resume {self.path}, "
                 "or choose another --out"
             )
-        self.path.mkdir(parents=True, exist_ok=True)
-        for name in COLUMNS:
-            (self.path / f"{name}.csv").unlink(missing_ok=True)
-        self.checkpoint_path.unlink(missing_ok=True)
-        config.save(self.path / "config.json")
+        try:
+            self.path.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise RunFolderError(f"cannot create the run folder {self.path} ({_reason(err)})") from None
+        self.lock()
+        try:
+            for name in COLUMNS:
+                (self.path / f"{name}.csv").unlink(missing_ok=True)
+            self.checkpoint_path.unlink(missing_ok=True)
+            config.save(self.path / "config.json")
+        except OSError as err:
+            raise RunFolderError(f"cannot write to the run folder {self.path} ({_reason(err)})") from None
 
-    def config(self) -> Config:
+    def config(self, legacy: bool = False) -> Config:
+        """The run's settings (``legacy``: also read a dnper-edu 0.1 run, for plots and tables)."""
         path = self.path / "config.json"
         if not path.exists():
             raise CheckpointError(f"{self.path} is not a run folder (no config.json)")
         try:
-            return Config.load(path)
+            return Config.load(path, legacy=legacy)
         except ConfigError as err:
             raise CheckpointError(f"{path}: {err}") from None
+
+    # -- one trainer per folder ----------------------------------------------------------------
+    def lock(self) -> None:
+        """Take the folder's lock for this process (again: a no-op), or refuse with the holder's PID."""
+        if getattr(self, "_lock_file", None) is not None or fcntl is None:
+            return
+        path = self.path / ".lock"
+        try:
+            f = open(path, "a+")  # noqa: SIM115 (held open while training)
+        except OSError as err:
+            raise RunFolderError(f"cannot write to the run folder {self.path} ({_reason(err)})") from None
+        try:
+            fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            f.seek(0)
+            holder = f.read().strip() or "another process"
+            f.close()
+            raise RunFolderError(
+                f"{self.path} is being trained by process {holder}; stop it first (one trainer per run folder)"
+            ) from None
+        f.seek(0)
+        f.truncate()
+        f.write(f"{os.getpid()}\n")
+        f.flush()
+        self._lock_file = f
+
+    def unlock(self) -> None:
+        """Release the folder (the kernel also does it when the process ends)."""
+        f = getattr(self, "_lock_file", None)
+        if f is not None:
+            with contextlib.suppress(OSError):
+                f.seek(0)
+                f.truncate()
+            f.close()  # closing the file releases the lock
+            self._lock_file = None
 
     def open_logs(self) -> dict[str, CsvLog]:
         return {name: CsvLog(self.path / f"{name}.csv", cols) for name, cols in COLUMNS.items()}
@@ -158,7 +221,12 @@ class RunDir:
 
     def save_checkpoint(self, state: dict[str, Any]) -> Path:
         state = {"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION, **state}
-        save_atomic(state, self.checkpoint_path)
+        try:
+            save_atomic(state, self.checkpoint_path)
+        except OSError as err:
+            kept = (f"; the last good checkpoint is kept: {self.checkpoint_path}" if self.checkpoint_path.exists()
+                    else "; there is no earlier checkpoint")
+            raise RunFolderError(f"cannot write a checkpoint to {self.path} ({_reason(err)}){kept}") from None
         return self.checkpoint_path
 
     def load_checkpoint(self) -> dict[str, Any]:
@@ -179,6 +247,13 @@ def save_atomic(obj: Any, path: Path) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def _reason(err: OSError) -> str:
+    """An OS error as a few words: 'No space left on device', 'Permission denied' ..."""
+    if err.errno is not None:
+        return os.strerror(err.errno) if err.errno != errno.ENOSPC else "No space left on device: the disk is full"
+    return str(err) or type(err).__name__
 
 
 def _atomic_write_bytes(path: Path, data: bytes) -> None:
@@ -214,9 +289,11 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
     if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
         raise CheckpointError(f"{path} is not a dnper-edu checkpoint")
     if state.get("version") != CHECKPOINT_VERSION:
+        why = (" (written before the exact rank sampler and independent random streams: it cannot be "
+               "resumed exactly)" if state.get("version") in (1, 2) else "")
         raise CheckpointError(
-            f"{path} has checkpoint version {state.get('version')}; this dnper-edu reads version "
-            f"{CHECKPOINT_VERSION} (resume it with the dnper-edu that wrote it, or start the run again)"
+            f"{path} has checkpoint version {state.get('version')}{why}; this dnper-edu reads version "
+            f"{CHECKPOINT_VERSION}: start the run again, or resume it with the dnper-edu that wrote it"
         )
     return state
 
@@ -235,7 +312,7 @@ class Run:
 def read_run(path: str | Path) -> Run:
     """Read a run folder written by ``dnper-edu train``, the notebooks or ``dnper-tui``."""
     run_dir = RunDir(path)
-    config = run_dir.config()
+    config = run_dir.config(legacy=True)
     logs = {}
     for name, cols in COLUMNS.items():
         file = run_dir.path / f"{name}.csv"

@@ -11,7 +11,12 @@ of observers (callables taking an event). It never draws or prints anything itse
 
 Determinism: given the seed, the environment's reset seeds, the warm-up actions, the exploration
 noise, the network initialisation, the replay sampler and the target noise each come from their own
-seeded generator, so the same seed gives the same episode returns, run after run.
+generator, an independent child of the run's seed (`dnper_edu.seeding`), so the same seed gives
+the same episode returns, run after run, and different seeds share no stream.
+
+Global state: the loop sets torch's thread count and flushes denormal floats while it runs (both
+measured to matter, see docs/performance.md) and restores the caller's values when it returns; it
+never reseeds torch's or numpy's global generators.
 """
 
 from __future__ import annotations
@@ -27,13 +32,14 @@ from typing import Any
 import numpy as np
 import torch
 
+from . import seeding
 from .algorithms import Agent, AlgoSpec, make_replay, resolve_spec
 from .config import Config
 from .envs import EnvInfo, env_info, make_env
 from .errors import CheckpointError, NumericalError
 from .evaluation import evaluate
 from .noise import make_noise
-from .replay import RankBasedReplay, beta_by_step
+from .replay import beta_by_step
 from .runs import RunDir
 
 
@@ -162,7 +168,29 @@ class Control:
 
 def episode_seed(run_seed: int, episode: int) -> int:
     """The reset seed of training episode ``episode`` (so an episode can be replayed on resume)."""
-    return int(np.random.SeedSequence([run_seed, episode]).generate_state(1)[0])
+    return seeding.episode_seed(run_seed, "episodes", episode)
+
+
+def flush_denormal_enabled() -> bool:
+    """Whether this thread flushes denormal floats to zero (torch can set it, not report it)."""
+    return bool((torch.full((1,), 1e-38) * 0.01).item() == 0.0)
+
+
+class torch_settings:
+    """Set torch's thread count and denormal flushing for a block; restore the caller's on exit."""
+
+    def __init__(self, threads: int, flush_denormal: bool = True) -> None:
+        self.threads, self.flush_denormal = threads, flush_denormal
+
+    def __enter__(self) -> torch_settings:
+        self._threads, self._flush = torch.get_num_threads(), flush_denormal_enabled()
+        torch.set_num_threads(self.threads)
+        torch.set_flush_denormal(self.flush_denormal)
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        torch.set_num_threads(self._threads)
+        torch.set_flush_denormal(self._flush)
 
 
 @dataclass
@@ -193,19 +221,22 @@ class Trainer:
         observers: Iterable[Observer] = (),
         control: Control | None = None,
     ) -> None:
+        if config.beta_steps is None:  # beta's horizon is fixed now, and recorded in config.json
+            config = config.replace(beta_steps=config.total_steps)
         self.config = config
-        torch.set_num_threads(config.threads)
         self.spec: AlgoSpec = resolve_spec(config)
         self.env = make_env(config.env_id)
         self.eval_env = make_env(config.env_id)
         self.info: EnvInfo = env_info(config.env_id, self.env)
         self.agent = Agent(self.spec, config, self.info.obs_dim, self.info.action_low, self.info.action_high)
-        self.buffer = make_replay(self.spec, config, self.info.obs_dim, self.info.act_dim)
+        self.buffer = make_replay(
+            self.spec, config, self.info.obs_dim, self.info.act_dim, seed=seeding.seed_sequence(config.seed, "replay")
+        )
         self.noise = make_noise(
             config.noise, self.info.act_dim, config.noise_sigma, config.ou_theta, config.ou_dt,
-            seed=config.seed + 3,
+            seed=seeding.seed_sequence(config.seed, "exploration"),
         )
-        self.rng = np.random.default_rng(config.seed + 4)  # warm-up actions
+        self.rng = seeding.numpy_generator(config.seed, "warmup")  # warm-up actions
         self.observers: list[Observer] = list(observers)
         self.control = control
         self.run_dir = None
@@ -247,10 +278,16 @@ class Trainer:
                     f"{folder.checkpoint_path} was written by a {key} {saved.get(key)!r} run, "
                     f"but {folder.path / 'config.json'} says {getattr(config, key)!r}"
                 )
-        if total_steps is not None and total_steps != config.total_steps:
-            config = config.replace(total_steps=total_steps)
-            config.save(folder.path / "config.json")
-        trainer = cls(config, None, observers, control)
+        folder.lock()  # before anything is read for good: another trainer may be writing this folder
+        try:
+            if total_steps is not None and total_steps != config.total_steps:
+                # beta keeps the horizon fixed when the run started (config.beta_steps)
+                config = config.replace(total_steps=total_steps)
+                config.save(folder.path / "config.json")
+            trainer = cls(config, None, observers, control)
+        except BaseException:
+            folder.unlock()
+            raise
         trainer.run_dir = folder
         folder.remove_stale_temporaries()
         trainer.load_state_dict(state)
@@ -321,7 +358,7 @@ class Trainer:
 
     def update(self, trace: bool = False) -> dict[str, Any]:
         """One agent update (Table I's inner loop) with the current $\\beta$."""
-        beta = beta_by_step(self.step, self.config.total_steps, self.config.beta0)
+        beta = self.beta()
         try:
             out = self.agent.update(self.buffer, beta, trace=trace)
         except NumericalError as err:
@@ -336,6 +373,10 @@ class Trainer:
             self.emit(UpdateTrace(self.step, out["trace"]))
         return out
 
+    def beta(self) -> float:
+        r"""$\beta$ of eq. (13) now: annealed from $\beta_0$ to 1 over ``config.beta_steps``."""
+        return beta_by_step(self.step, self.config.beta_steps or self.config.total_steps, self.config.beta0)
+
     def update_metrics(self, beta: float) -> dict[str, float]:
         """The row of updates.csv: this update's losses, Q means on its batch, priority stats."""
         out = self._last_metrics
@@ -349,7 +390,7 @@ class Trainer:
             "q_gap": abs(q_mean[0] - q_mean[1]) if len(q_mean) > 1 else None,
             "beta": beta,
         }
-        if isinstance(self.buffer, RankBasedReplay):
+        if self.buffer.prioritized:
             p = self.buffer.priority[: self.buffer.size]
             metrics.update(priority_min=float(p.min()), priority_mean=float(p.mean()), priority_max=float(p.max()))
         return metrics
@@ -366,17 +407,29 @@ class Trainer:
     # -- the loop ---------------------------------------------------------------------------
     def run(self, steps: int | None = None) -> TrainResult:
         """Train until ``total_steps`` (or for ``steps`` more steps), a stop request, or an error."""
+        cfg = self.config
+        if self.step >= cfg.total_steps:  # a finished run (resumed after its final checkpoint): nothing to add
+            if self.run_dir is not None:
+                self.run_dir.unlock()
+            return TrainResult(self.step, self.episode, "done", self.last_eval, list(self.episode_returns))
+        if self.run_dir is not None:
+            self.run_dir.lock()  # (a no-op if this trainer already holds it)
+        # Tiny values in Adam's second moments are denormal floats, which this CPU handles several
+        # times slower: flush them to zero while training (a per-thread processor setting, restored
+        # on exit so that the caller's own numerics are left alone); see docs/performance.md.
+        try:
+            with torch_settings(cfg.threads, flush_denormal=True):
+                return self._run(steps)
+        finally:
+            if self.run_dir is not None:
+                self.run_dir.unlock()
+
+    def _run(self, steps: int | None) -> TrainResult:
         cfg, control = self.config, self.control
         end = cfg.total_steps if steps is None else min(cfg.total_steps, self.step + steps)
-        if self.step >= cfg.total_steps:  # a finished run (resumed after its final checkpoint): nothing to add
-            return TrainResult(self.step, self.episode, "done", self.last_eval, list(self.episode_returns))
         self._open_logs()
         self._t0 = time.perf_counter() - (self.wall_time - self._elapsed_before)
         reason = "done"
-        # Tiny values in Adam's second moments are denormal floats, which this CPU handles several
-        # times slower. Flush them to zero while training (a per-thread processor setting, restored
-        # on exit so that the caller's own numerics are left alone); see docs/performance.md.
-        torch.set_flush_denormal(True)
         try:
             announced = False
             while self.step < end:
@@ -403,11 +456,9 @@ class Trainer:
                 if cfg.checkpoint_every and self.step % cfg.checkpoint_every == 0 and self.step < cfg.total_steps:
                     self.save_checkpoint()
         except BaseException:
-            torch.set_flush_denormal(False)
             self.emit(Finished(self.step, "error", self.wall_time))
             self._close_logs()
             raise
-        torch.set_flush_denormal(False)
         final = None
         if self.step >= cfg.total_steps:
             final = self.evaluate()

@@ -31,10 +31,10 @@ def test_overrides_for_ablations():
 
 
 def make(algo, n=300, **kw):
-    cfg = Config(algo=algo, hidden_sizes=(16, 16), batch_size=8, learning_starts=8, seed=0, sampler_refresh=1, **kw)
+    cfg = Config(algo=algo, hidden_sizes=(16, 16), batch_size=8, learning_starts=8, seed=0, **kw)
     spec = resolve_spec(cfg)
     agent = Agent(spec, cfg, 3, np.array([-2.0]), np.array([2.0]))
-    buffer = make_replay(spec, cfg, 3, 1)
+    buffer = make_replay(spec, cfg, 3, 1, seed=1)
     rng = np.random.default_rng(0)
     for _ in range(n):
         s = rng.normal(size=3).astype(np.float32)

@@ -10,8 +10,7 @@ import pytest
 BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
 
 
-@pytest.mark.parametrize("script", ["sampler.py", "throughput.py", "time_to_solve.py", "tui_overhead.py",
-                                    "refresh_learning.py"])
+@pytest.mark.parametrize("script", ["sampler.py", "throughput.py", "time_to_solve.py", "tui_overhead.py"])
 def test_benchmark_runs_quick(script):
     result = subprocess.run([sys.executable, script, "--quick"], cwd=BENCH, capture_output=True, text=True,
                             timeout=600)

@@ -40,7 +40,7 @@ def test_train_eval_plot(tmp_path, capsys):
     ],
 )
 def test_user_errors_are_one_line(tmp_path, args, message):
-    result = run_cli("train", "--out", str(tmp_path / "r"), "--total-steps", "100", *args)
+    result = run_cli("train", "--out", str(tmp_path / "r"), "--total-steps", "1100", *args)
     assert result.returncode != 0
     assert message in result.stderr
     assert "Traceback" not in result.stderr

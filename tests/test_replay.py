@@ -140,20 +140,6 @@ def test_non_finite_priorities_are_refused():
     assert np.all(np.isfinite(buffer.priorities()))
 
 
-def test_refresh_every_k_bounds_staleness():
-    buffer = RankBasedReplay(50, 3, 1, alpha=1.0, refresh_every=3, seed=0)
-    fill(buffer, 50)
-    buffer.update_priorities(np.arange(50), np.arange(50, dtype=float))  # slot 49 is rank 1
-    first = buffer.sample(8)  # sorts
-    assert buffer.sorted_slots()[0] == 49 and first.indices[0] == 49
-    buffer.update_priorities(np.array([0]), np.array([1000.0]))  # slot 0 should now be first
-    assert buffer.sample(8).indices[0] == 49  # stale: the order is 1 batch old
-    assert buffer.sample(8).indices[0] == 49  # 2 batches old
-    assert buffer.sample(8).indices[0] == 0  # K = 3: re-sorted
-    fill(buffer, 1)  # overwrites slot 0; new transitions go first even between sorts
-    assert buffer.sample(8).indices[0] == 0
-
-
 def test_state_dict_round_trip():
     buffer = RankBasedReplay(20, 3, 1, seed=0)
     fill(buffer, 25)
@@ -164,18 +150,3 @@ def test_state_dict_round_trip():
     a, b = buffer.sample(8), other.sample(8)
     np.testing.assert_array_equal(a.indices, b.indices)
     np.testing.assert_array_equal(a.obs.numpy(), b.obs.numpy())
-
-
-def test_fast_sampler_draw_frequencies_stay_close_to_eq12():
-    n, batch_size, draws = 30, 8, 15_000
-    fast = RankBasedReplay(n, 3, 1, alpha=0.7, refresh_every=10, seed=5)
-    fill(fast, n)
-    fast.update_priorities(np.arange(n), np.random.default_rng(2).normal(size=n))
-    rank_counts, slot_counts = np.zeros(n), np.zeros(n)
-    for _ in range(draws):
-        batch = fast.sample(batch_size)
-        np.add.at(rank_counts, batch.ranks - 1, 1)
-        np.add.at(slot_counts, batch.indices, 1)
-    # ranks are drawn exactly by eq. (12); with static priorities the slots follow P(j) too
-    np.testing.assert_allclose(rank_counts / rank_counts.sum(), rank_probabilities(n, 0.7), atol=0.004)
-    np.testing.assert_allclose(slot_counts / slot_counts.sum(), fast.probabilities(), atol=0.004)

@@ -18,11 +18,12 @@ operation = st.one_of(
 @given(
     capacity=st.integers(1, 12),
     alpha=st.floats(0.0, 2.0),
-    refresh_every=st.sampled_from([1, 2, 5]),
+    direct_max=st.sampled_from([0, 32_768]),
     ops=st.lists(operation, max_size=40),
 )
-def test_invariants(capacity, alpha, refresh_every, ops):
-    buffer = RankBasedReplay(capacity, 2, 1, alpha=alpha, refresh_every=refresh_every, seed=0)
+def test_invariants(capacity, alpha, direct_max, ops):
+    buffer = RankBasedReplay(capacity, 2, 1, alpha=alpha, seed=0)
+    buffer._order.direct_max = direct_max
     added = 0
     for op in ops:
         if op[0] == "add":
@@ -48,8 +49,7 @@ def test_invariants(capacity, alpha, refresh_every, ops):
             assert p.shape == (len(buffer),) and np.all(p > 0) and np.isclose(p.sum(), 1.0)
             assert sorted(buffer.ranks().tolist()) == list(range(1, len(buffer) + 1))
             assert np.all(np.isfinite(buffer.priorities()))
-        if buffer._order.shape[0]:
-            # every stored slot is sampleable: the sampler's ranks 1..S map onto all stored slots,
-            # also between two sorts of the ranks (refresh_every > 1) and after overwrites
-            every_rank = buffer._slots_of_ranks(np.arange(len(buffer)))
+        if len(buffer):
+            # every stored slot is sampleable: ranks 1..S map onto all stored slots, after overwrites too
+            every_rank = buffer._slots_at(np.arange(len(buffer)))
             assert sorted(every_rank.tolist()) == list(range(len(buffer)))

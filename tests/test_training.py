@@ -57,9 +57,9 @@ def test_run_folder_schema(tmp_path):
 
 
 def test_refuses_to_mix_two_runs_in_one_folder(tmp_path):
-    train(tiny(total_steps=200), tmp_path / "run")
+    train(tiny(total_steps=300), tmp_path / "run")
     with pytest.raises(CheckpointError, match="already holds a run"):
-        Trainer(tiny(total_steps=200), tmp_path / "run")
+        Trainer(tiny(total_steps=300), tmp_path / "run")
 
 
 def test_pause_step_stop_from_another_thread():

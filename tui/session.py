@@ -22,7 +22,6 @@ import numpy as np
 
 from dnper_edu import Config, Control, Trainer
 from dnper_edu.errors import DnperError
-from dnper_edu.replay import RankBasedReplay, beta_by_step
 from dnper_edu.training import EpisodeEnd, Event, Finished, Paused, UpdateLog, UpdateTrace
 
 SNAPSHOT_INTERVAL = 0.25  # seconds between buffer snapshots (the UI refreshes at about 4 Hz)
@@ -71,7 +70,7 @@ class Failed:
 
 def snapshot(trainer: Trainer) -> BufferSnapshot:
     buffer = trainer.buffer
-    ranked = isinstance(buffer, RankBasedReplay)
+    ranked = buffer.prioritized
     return BufferSnapshot(
         step=trainer.step,
         episode=trainer.episode,
@@ -80,7 +79,7 @@ def snapshot(trainer: Trainer) -> BufferSnapshot:
         size=buffer.size,
         capacity=buffer.capacity,
         pos=buffer.pos,
-        beta=beta_by_step(trainer.step, trainer.config.total_steps, trainer.config.beta0),
+        beta=trainer.beta(),
         priorities=buffer.priorities() if ranked else None,
         last_indices=None if buffer.last_indices is None else buffer.last_indices.copy(),
         last_weights=None if not ranked or buffer.last_weights is None else buffer.last_weights.copy(),
@@ -121,7 +120,7 @@ def started_event(trainer: Trainer) -> Started:
     returns = tuple(zip(trainer.episode_end_steps, trainer.episode_returns, strict=True))
     return Started(cfg.algo, cfg.env_id, cfg.seed, cfg.total_steps, trainer.step, trainer.episode,
                    None if trainer.run_dir is None else str(trainer.run_dir.path), cfg.alpha,
-                   isinstance(trainer.buffer, RankBasedReplay), returns)
+                   trainer.buffer.prioritized, returns)
 
 
 def _train(trainer: Trainer, out: Any) -> None:

@@ -1,0 +1,182 @@
+"""The fast rank sampler draws exactly the batches of the textbook one (sort, then draw)."""
+
+import io
+
+import numpy as np
+import pytest
+import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from dnper_edu.errors import CheckpointError
+from dnper_edu.rank_order import InverseCDF, RankOrder, sorted_order
+from dnper_edu.replay import RankBasedReplay, SortedRankReplay
+
+# tied values (0, 1, -1) and negative ones on purpose: eq. 14 priorities can be both
+priority_values = st.one_of(
+    st.sampled_from([0.0, -0.0, 1.0, -1.0, 2.5]),
+    st.floats(min_value=-1e6, max_value=1e6, allow_nan=False, allow_infinity=False),
+)
+operation = st.one_of(
+    st.tuples(st.just("add"), st.integers(1, 9)),
+    st.tuples(st.just("sample"), st.integers(1, 12), st.floats(0.0, 1.0), st.lists(priority_values, min_size=1)),
+    st.tuples(st.just("checkpoint")),
+)
+
+
+def add(buffer, i):
+    buffer.add(np.full(2, i, np.float32), np.zeros(1, np.float32), float(-i), np.full(2, i + 1, np.float32), False)
+
+
+def reload(buffer, cls, **kw):
+    """A fresh buffer of ``cls`` loaded from ``buffer``'s checkpoint, through torch.save as on disk."""
+    f = io.BytesIO()
+    torch.save(buffer.state_dict(), f)
+    f.seek(0)
+    other = cls(buffer.capacity, 2, 1, alpha=buffer.alpha, seed=12345, **kw)
+    other.load_state_dict(torch.load(f, weights_only=True))
+    return other
+
+
+def first_difference(ops, capacity, alpha, seed, fast_factory):
+    """Run the same operations on the reference and on a fast buffer; describe the first batch that differs."""
+    ref = SortedRankReplay(capacity, 2, 1, alpha=alpha, seed=seed)
+    fast = fast_factory(capacity, alpha, seed)
+    added = 0
+    for n, op in enumerate(ops):
+        if op[0] == "add":
+            for _ in range(op[1]):
+                add(ref, added)
+                add(fast, added)
+                added += 1
+        elif op[0] == "sample" and len(ref):
+            a, b = ref.sample(op[1], op[2]), fast.sample(op[1], op[2])
+            for field in ("indices", "ranks", "probabilities"):
+                if not np.array_equal(getattr(a, field), getattr(b, field)):
+                    return f"op {n}: {field} {getattr(a, field)} != {getattr(b, field)}"
+            if not torch.equal(a.weights, b.weights) or not torch.equal(a.obs, b.obs):
+                return f"op {n}: weights or observations differ"
+            # a batch writes back one value per row; rows of one slot get the same or different values
+            values = np.resize(np.asarray(op[3], dtype=np.float64), a.indices.shape)
+            ref.update_priorities(a.indices, values)
+            fast.update_priorities(b.indices, values)
+        elif op[0] == "checkpoint" and len(ref):
+            ref = reload(ref, SortedRankReplay)
+            fast = reload(fast, type(fast))
+    if len(ref) and not np.array_equal(ref.ranks(), fast.ranks()):
+        return "final ranks differ"
+    return None
+
+
+def fast_buffer(direct_max, fold_factor):
+    def factory(capacity, alpha, seed):
+        buffer = RankBasedReplay(capacity, 2, 1, alpha=alpha, seed=seed)
+        buffer._order.direct_max, buffer._order.fold_factor = direct_max, fold_factor
+        buffer.inverse_cdf_min = 0  # a full buffer draws through InverseCDF, as big ones do
+        return buffer
+
+    return factory
+
+
+@settings(max_examples=400, deadline=None)
+@given(
+    capacity=st.integers(1, 40),
+    alpha=st.floats(0.0, 2.0),
+    seed=st.integers(0, 2**32 - 1),
+    # direct_max 0 keeps two lists (as for big buffers); a tiny fold_factor folds often
+    mode=st.sampled_from([(0, 0.3), (0, 1.0), (0, 3.0), (32_768, 3.0)]),
+    ops=st.lists(operation, max_size=60),
+)
+def test_fast_sampler_draws_the_reference_batches(capacity, alpha, seed, mode, ops):
+    assert first_difference(ops, capacity, alpha, seed, fast_buffer(*mode)) is None
+
+
+class StaleAfterReplay(RankBasedReplay):
+    """A wrong fast sampler: it hears about new transitions but not about priorities written back,
+    so a new transition stays at the top after its replay."""
+
+    def update_priorities(self, indices, priorities):
+        order, self._order = self._order, _Deaf()
+        try:
+            super().update_priorities(indices, priorities)
+        finally:
+            self._order = order
+
+
+class _Deaf:
+    def changed(self, *args):
+        pass
+
+
+def test_a_wrong_fast_sampler_fails_the_equivalence_check():
+    rng = np.random.default_rng(0)
+    ops = [("add", 10)] + [("sample", 4, 0.5, list(rng.normal(size=4))) for _ in range(5)]
+
+    def wrong(capacity, alpha, seed):
+        return StaleAfterReplay(capacity, 2, 1, alpha=alpha, seed=seed)
+
+    assert first_difference(ops, 10, 0.7, 0, fast_buffer(0, 3.0)) is None
+    assert first_difference(ops, 10, 0.7, 0, wrong) is not None
+
+
+def test_rank_order_worked_example_of_the_docstring():
+    priority = np.array([5.0, 1.0, 3.0, 2.0])
+    order = RankOrder(priority, direct_max=0)
+    order.rebuild(4)
+    np.testing.assert_array_equal(order.slots_at(np.arange(4)), [0, 2, 3, 1])
+    old = priority[[3]].copy()
+    priority[3] = 4.0
+    order.changed(np.array([3]), old, 4)
+    np.testing.assert_array_equal(order.slots_at(np.arange(4)), [0, 3, 2, 1])  # (5, 1, 3, 4) sorted
+    assert order._holes.tolist() == [2] and order._changes.shape == (1,)  # two lists, not folded
+    np.testing.assert_array_equal(order.order(), sorted_order(priority, 4))
+
+
+@settings(max_examples=200, deadline=None)
+@given(n=st.integers(1, 3000), alpha=st.floats(0.0, 3.0), grid=st.sampled_from([4, 64, 2**15]),
+       u=st.lists(st.floats(0.0, 1.0, exclude_max=True), min_size=1, max_size=70))
+def test_inverse_cdf_is_the_binary_search(n, alpha, grid, u):
+    cumulative = np.cumsum(np.arange(1, n + 1, dtype=np.float64) ** -alpha)
+    u = np.sort(np.asarray(u))
+    expected = cumulative.searchsorted(u * cumulative[-1], side="right")
+    np.testing.assert_array_equal(InverseCDF(cumulative, grid=grid).count_at_most(u), expected)
+
+
+def test_ties_rank_by_slot_lowest_first():
+    buffer = SortedRankReplay(5, 2, 1, seed=0)
+    for i in range(5):
+        add(buffer, i)
+    buffer.update_priorities(np.arange(5), np.array([1.0, 2.0, 1.0, 2.0, 1.0]))
+    np.testing.assert_array_equal(buffer.sorted_slots(), [1, 3, 0, 2, 4])
+    np.testing.assert_array_equal(buffer.ranks(), [3, 1, 4, 2, 5])
+
+
+@pytest.mark.parametrize("cls", [SortedRankReplay, RankBasedReplay])
+def test_a_slot_drawn_twice_gets_the_mean_of_its_copies(cls):
+    buffer = cls(4, 2, 1, seed=0)
+    for i in range(4):
+        add(buffer, i)
+    buffer.update_priorities(np.array([2, 0, 2, 2]), np.array([1.0, 5.0, 2.0, 6.0]))
+    assert buffer.priority[2] == 3.0 and buffer.priority[0] == 5.0  # (1 + 2 + 6) / 3; a single copy stays
+    assert buffer.max_priority == 5.0
+
+
+def test_a_replayed_transition_ranks_by_its_written_priority():
+    buffer = RankBasedReplay(6, 2, 1, alpha=0.7, seed=0)
+    for i in range(5):
+        add(buffer, i)
+    buffer.update_priorities(np.arange(5), np.array([5.0, 4.0, 3.0, 2.0, 1.0]))
+    add(buffer, 5)  # new: the maximum priority, rank 1
+    assert buffer.ranks()[5] == 1 and buffer._slots_at(np.array([0]))[0] == 5
+    buffer.update_priorities(np.array([5]), np.array([2.5]))  # replayed: its priority is written back
+    assert buffer.ranks()[5] == 4  # after 5, 4, 3
+    np.testing.assert_array_equal(buffer._slots_at(np.arange(6)), [0, 1, 2, 5, 3, 4])
+
+
+def test_old_checkpoints_of_the_approximate_sampler_are_refused_in_one_line():
+    buffer = RankBasedReplay(4, 2, 1, seed=0)
+    add(buffer, 0)
+    state = buffer.state_dict()
+    del state["sampler"]  # what dnper-edu 0.1 wrote (it had "order", "new_since_sort", ...)
+    with pytest.raises(CheckpointError, match="approximate rank sampler .* cannot be resumed exactly"):
+        RankBasedReplay(4, 2, 1, seed=0).load_state_dict(state)
