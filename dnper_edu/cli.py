@@ -175,7 +175,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         config = config_from_args(args)
         run_dir = args.out or default_run_dir(config)
         if config.algo == "ppo":
-            from .sb3 import train_ppo
+            from .study.sb3 import train_ppo
 
             train_ppo(config, run_dir)
             print(f"run folder: {run_dir}   (plot it: {PROG} plot {run_dir})")
@@ -204,9 +204,12 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 def cmd_eval(args: argparse.Namespace) -> int:
     from .evaluation import evaluate, load_agent
+    from .runs import RunDir
 
     if args.episodes <= 0:
         raise ConfigError(f"--episodes must be a positive integer, got {args.episodes}")
+    if RunDir(args.run_dir).config().algo == "ppo":
+        from .study.sb3 import load_ppo_run as load_agent
     agent, config, env = load_agent(args.run_dir)
     returns = evaluate(agent, env, args.episodes, config.seed)
     print(f"{config.algo} on {config.env_id}, {args.episodes} episodes without noise: "
@@ -218,8 +221,8 @@ def cmd_plot(args: argparse.Namespace) -> int:
     import matplotlib
 
     matplotlib.use("Agg")
-    from .plots import learning_curve
     from .runs import read_run
+    from .study.plots import learning_curve
 
     run = read_run(args.run_dir)
     out = args.out or Path(args.run_dir) / "learning_curve.png"
@@ -242,7 +245,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         TimeRemainingColumn,
     )
 
-    from .grid import load_budgets, parse_seeds, plan, run_grid, write_grid_file
+    from .study.grid import load_budgets, parse_seeds, plan, run_grid, write_grid_file
 
     if args.workers is not None and args.workers <= 0:
         raise ConfigError(f"--workers must be a positive integer, got {args.workers}")
@@ -282,7 +285,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from .report import write_report
+    from .study.report import write_report
 
     path = write_report(args.grid_dir)
     print(f"wrote {path} (and figures and results.json beside it)")

@@ -37,8 +37,8 @@ def evaluate(agent: Agent, env: gym.Env, episodes: int, run_seed: int) -> np.nda
     return returns
 
 
-def load_agent(run_dir: str | Path) -> tuple[Agent, Config, gym.Env]:
-    """The trained agent of a run folder (from its checkpoint), its config and a fresh env."""
+def load_checkpoint_of(run_dir: str | Path) -> tuple[RunDir, Config, dict]:
+    """A run folder, its config and its checkpoint, checked to belong together."""
     folder = RunDir(run_dir)
     config = folder.config()
     state = folder.load_checkpoint()
@@ -48,11 +48,16 @@ def load_agent(run_dir: str | Path) -> tuple[Agent, Config, gym.Env]:
             f"{folder.checkpoint_path} belongs to a {saved.get('algo')} / {saved.get('env_id')} run, "
             f"not to this {config.algo} / {config.env_id} run"
         )
-    if config.algo == "ppo":
-        from .sb3 import load_ppo_agent
+    return folder, config, state
 
-        ppo, env = load_ppo_agent(config, state)
-        return ppo, config, env  # type: ignore[return-value]
+
+def load_agent(run_dir: str | Path) -> tuple[Agent, Config, gym.Env]:
+    """The trained agent of a run folder (from its checkpoint), its config and a fresh env."""
+    folder, config, state = load_checkpoint_of(run_dir)
+    if config.algo == "ppo":
+        raise CheckpointError(
+            f"{folder.path} is a PPO run (Stable-Baselines3): load it with dnper_edu.study.sb3.load_ppo_run"
+        )
     env = make_env(config.env_id)
     info = env_info(config.env_id, env)
     agent = Agent(resolve_spec(config), config, info.obs_dim, info.action_low, info.action_high)

@@ -72,13 +72,16 @@ class CsvLog:
     def __init__(self, path: Path, columns: tuple[str, ...]) -> None:
         self.path = Path(path)
         self.columns = columns
-        new = not self.path.exists() or self.path.stat().st_size == 0
-        self._file = open(self.path, "a", newline="")  # noqa: SIM115 (kept open for the run)
-        self._writer = csv.writer(self._file)
-        if new:
-            self._writer.writerow(columns)
-            self._file.flush()
-        self.n_rows = count_rows(self.path)
+        try:
+            new = not self.path.exists() or self.path.stat().st_size == 0
+            self._file = open(self.path, "a", newline="")  # noqa: SIM115 (kept open for the run)
+            self._writer = csv.writer(self._file)
+            if new:
+                self._writer.writerow(columns)
+                self._file.flush()
+            self.n_rows = count_rows(self.path)
+        except OSError as err:
+            raise RunFolderError(f"cannot write a row of {self.path} ({_reason(err)})") from None
 
     def write(self, row: dict[str, Any]) -> None:
         try:

@@ -267,6 +267,18 @@ class Trainer:
     ) -> Trainer:
         """Continue the run in ``run_dir`` from its last checkpoint (optionally to a new total)."""
         folder = RunDir(run_dir)
+        folder.config()  # a folder that is not a run is refused before anything is written to it
+        folder.lock()  # first: another trainer may be writing this folder right now
+        try:
+            return cls._resume(folder, observers, control, total_steps)
+        except BaseException:
+            folder.unlock()
+            raise
+
+    @classmethod
+    def _resume(
+        cls, folder: RunDir, observers: Iterable[Observer], control: Control | None, total_steps: int | None
+    ) -> Trainer:
         config = folder.config()
         if config.algo == "ppo":
             raise CheckpointError(f"{folder.path} is a PPO run (Stable-Baselines3): it cannot be resumed, only redone")
@@ -278,16 +290,11 @@ class Trainer:
                     f"{folder.checkpoint_path} was written by a {key} {saved.get(key)!r} run, "
                     f"but {folder.path / 'config.json'} says {getattr(config, key)!r}"
                 )
-        folder.lock()  # before anything is read for good: another trainer may be writing this folder
-        try:
-            if total_steps is not None and total_steps != config.total_steps:
-                # beta keeps the horizon fixed when the run started (config.beta_steps)
-                config = config.replace(total_steps=total_steps)
-                config.save(folder.path / "config.json")
-            trainer = cls(config, None, observers, control)
-        except BaseException:
-            folder.unlock()
-            raise
+        if total_steps is not None and total_steps != config.total_steps:
+            # beta keeps the horizon fixed when the run started (config.beta_steps)
+            config = config.replace(total_steps=total_steps)
+            config.save(folder.path / "config.json")
+        trainer = cls(config, None, observers, control)
         trainer.run_dir = folder
         folder.remove_stale_temporaries()
         trainer.load_state_dict(state)

@@ -10,10 +10,10 @@ import pytest
 from dnper_edu import Trainer
 from dnper_edu.cli import main
 from dnper_edu.errors import ConfigError, DnperError
-from dnper_edu.grid import VARIANTS, load_budgets, parse_seeds, plan, run_grid
-from dnper_edu.metrics import CANNOT_TELL, DOES_NOT_HOLD, HOLDS, convergence_episode, summarize, verdict
-from dnper_edu.paper import PAPER, decrease_rate, value_added
 from dnper_edu.runs import read_run
+from dnper_edu.study.grid import VARIANTS, load_budgets, parse_seeds, plan, run_grid
+from dnper_edu.study.metrics import CANNOT_TELL, DOES_NOT_HOLD, HOLDS, convergence_episode, summarize, verdict
+from dnper_edu.study.paper import PAPER, decrease_rate, value_added
 
 TINY = {"Pendulum-v1": {"total_steps": 400, "eval_every": 200, "eval_episodes": 1, "learning_starts": 100,
                         "batch_size": 32, "hidden_sizes": [16, 16], "checkpoint_every": 200, "log_every": 50}}

@@ -178,5 +178,5 @@ def test_old_checkpoints_of_the_approximate_sampler_are_refused_in_one_line():
     add(buffer, 0)
     state = buffer.state_dict()
     del state["sampler"]  # what dnper-edu 0.1 wrote (it had "order", "new_since_sort", ...)
-    with pytest.raises(CheckpointError, match="approximate rank sampler .* cannot be resumed exactly"):
+    with pytest.raises(CheckpointError, match=r"approximate rank sampler .* cannot be resumed exactly"):
         RankBasedReplay(4, 2, 1, seed=0).load_state_dict(state)

@@ -327,7 +327,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         if args.resume is not None:
-            RunDir(args.resume).load_checkpoint()  # a missing or broken run fails here, in one line
+            folder = RunDir(args.resume)
+            folder.load_checkpoint()  # a missing or broken run fails here, in one line
+            folder.lock()  # ... and one that another process is training
+            folder.unlock()
             config, run_dir = None, None
             make_env(RunDir(args.resume).config().env_id).close()
         else:

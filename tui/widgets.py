@@ -11,8 +11,8 @@ from rich.text import Text
 from textual.widgets import DataTable, Static
 from textual_plotext import PlotextPlot
 
-from dnper_edu.plots import moving_average
 from dnper_edu.replay import rank_probabilities
+from dnper_edu.study.plots import moving_average
 
 LEVELS = " ▁▂▃▄▅▆▇█"  # block heights encode a value without colour
 

@@ -10,7 +10,7 @@ import os
 
 import numpy as np
 
-from .algorithms import Agent
+from ..algorithms import Agent
 
 QUICK = os.environ.get("DNPER_EDU_QUICK", "") not in ("", "0")
 

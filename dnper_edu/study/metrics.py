@@ -25,9 +25,9 @@ from typing import Any
 
 import numpy as np
 
-from .envs import SOLVED_THRESHOLDS
+from ..envs import SOLVED_THRESHOLDS
+from ..runs import Run
 from .plots import moving_average
-from .runs import Run
 
 CONVERGENCE_WINDOW = 10  # episodes in the moving average
 CONVERGENCE_TOLERANCE = 0.10  # fraction of the curve's total rise

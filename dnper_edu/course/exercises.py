@@ -16,11 +16,11 @@ from typing import Any
 import numpy as np
 import torch
 
-from .losses import actor_loss
-from .noise import OrnsteinUhlenbeckNoise
-from .priority import dnper_priority
-from .replay import beta_by_step, importance_weights, rank_probabilities
-from .targets import clipped_target, soft_update, td_error, td_target
+from ..losses import actor_loss
+from ..noise import OrnsteinUhlenbeckNoise
+from ..priority import dnper_priority
+from ..replay import beta_by_step, importance_weights, rank_probabilities
+from ..targets import clipped_target, soft_update, td_error, td_target
 
 
 def _report(name: str, ok: bool, detail: str = "") -> bool:

@@ -10,18 +10,22 @@ stays empty), and a checkpoint holding only the policy's weights, so that ``dnpe
 
 from __future__ import annotations
 
+import contextlib
+import random
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
-from .config import Config
-from .envs import make_env
-from .errors import ConfigError
-from .evaluation import evaluate
-from .runs import RunDir
+from ..config import Config
+from ..envs import make_env
+from ..errors import ConfigError
+from ..evaluation import evaluate, load_checkpoint_of
+from ..runs import RunDir
+from ..training import torch_settings
 
 INSTALL_HINT = 'PPO comes from Stable-Baselines3: pip install "dnper-edu[compare]"'
 
@@ -55,8 +59,25 @@ class PPOAgent:
         return action
 
 
+@contextlib.contextmanager
+def global_random_state_kept() -> Iterator[None]:
+    """Stable-Baselines3 seeds Python's, numpy's and torch's *global* generators; put them back after."""
+    py, np_state, torch_state = random.getstate(), np.random.get_state(), torch.get_rng_state()
+    try:
+        yield
+    finally:
+        random.setstate(py)
+        np.random.set_state(np_state)
+        torch.set_rng_state(torch_state)
+
+
 def train_ppo(config: Config, run_dir: str | Path) -> dict[str, Any]:
     """Train SB3 PPO for ``config.total_steps``; log episodes and evaluations like the Trainer does."""
+    with global_random_state_kept(), torch_settings(config.threads, flush_denormal=False):
+        return _train_ppo(config, run_dir)
+
+
+def _train_ppo(config: Config, run_dir: str | Path) -> dict[str, Any]:
     from stable_baselines3.common.callbacks import BaseCallback
 
     folder = RunDir(run_dir)
@@ -88,7 +109,6 @@ def train_ppo(config: Config, run_dir: str | Path) -> dict[str, Any]:
                 log_eval(self.num_timesteps)
             return self.num_timesteps < config.total_steps  # stop exactly at the budget
 
-    torch.set_num_threads(config.threads)
     model.learn(config.total_steps, callback=Logger())
     log_eval(config.total_steps)
     folder.save_checkpoint({
@@ -100,12 +120,21 @@ def train_ppo(config: Config, run_dir: str | Path) -> dict[str, Any]:
     })
     for log in logs.values():
         log.close()
+    folder.unlock()
     return {"steps": config.total_steps, "episodes": state["episode"]}
 
 
 def load_ppo_agent(config: Config, state: dict[str, Any]) -> tuple[PPOAgent, Any]:
     """Rebuild the PPO policy of a run folder from its weights (no SB3 pickle is ever loaded)."""
     env = make_env(config.env_id)
-    model = make_ppo(config, env)
+    with global_random_state_kept():
+        model = make_ppo(config, env)
     model.policy.load_state_dict(state["ppo_policy"])
     return PPOAgent(model), env
+
+
+def load_ppo_run(run_dir: str | Path) -> tuple[PPOAgent, Config, Any]:
+    """The trained PPO agent of a run folder, its config and a fresh env (like `load_agent`)."""
+    _, config, state = load_checkpoint_of(run_dir)
+    agent, env = load_ppo_agent(config, state)
+    return agent, config, env

@@ -31,8 +31,8 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from .config import Config
-from .errors import ConfigError, DnperError
+from ..config import Config
+from ..errors import ConfigError, DnperError
 
 #: name -> (algo, setting overrides)
 VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
@@ -128,9 +128,9 @@ def plan(
 
 def run_cell(cell: Cell) -> dict[str, Any]:
     """Finish one cell (skip, resume or start it) and return its metrics; safe to call twice."""
+    from ..runs import read_run
+    from ..training import Trainer
     from .metrics import run_metrics
-    from .runs import read_run
-    from .training import Trainer
 
     folder = Path(cell.path)
     summary = folder / "summary.json"

@@ -20,10 +20,10 @@ from typing import Any
 
 import numpy as np
 
-from .errors import CheckpointError
+from ..errors import CheckpointError
+from ..runs import read_run
 from .metrics import CONVERGENCE_TOLERANCE, CONVERGENCE_WINDOW, summarize, verdict
 from .paper import ERRATA, PAPER, TABLE_NUMBERS, decrease_rate, value_added
-from .runs import read_run
 
 BASELINES = ["ddpg", "per-ddpg", "td3", "ppo"]
 ABLATIONS = ["dnper", "dnper-no-reward", "dnper-actor-q1", "dnper-uniform"]

@@ -7,7 +7,7 @@ from collections.abc import Sequence
 import matplotlib.pyplot as plt
 import numpy as np
 
-from .runs import Run
+from ..runs import Run
 
 
 def moving_average(x: np.ndarray, window: int) -> np.ndarray:
