@@ -1,7 +1,7 @@
 """Time to solve Pendulum-v1: wall time until a deterministic 10-episode evaluation first reaches -200.
 
 Evaluations every 1000 environment steps (their time counts: it is what a learner waits for),
-seeds 0-2, in one process, alternating candidates:
+seeds 0-4, in one process, alternating candidates:
 
 * dnper-edu's ``dnper`` with its defaults;
 * Stable-Baselines3 TD3 on the RL Baselines3 Zoo Pendulum-v1 hyperparameters (gamma 0.98, buffer
@@ -98,7 +98,7 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true")
     args = parser.parse_args()
     torch.set_num_threads(1)
-    seeds, max_steps, eval_every = ([0], 1500, 500) if args.quick else ([0, 1, 2], 30_000, 1000)
+    seeds, max_steps, eval_every = ([0], 1500, 500) if args.quick else ([0, 1, 2, 3, 4], 30_000, 1000)
     runners = [solve_dnper]
     try:
         import stable_baselines3  # noqa: F401

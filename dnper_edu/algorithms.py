@@ -31,6 +31,7 @@ from .config import Config
 from .errors import ConfigError, NumericalError
 from .losses import actor_loss, critic_loss
 from .networks import Actor, Critics
+from .optim import AdamStep, zero_grad
 from .priority import dnper_priority, td_priority
 from .replay import RankBasedReplay, SortedRankReplay, UniformReplay
 from .seeding import torch_generator
@@ -126,6 +127,10 @@ class Agent:
         self.critics_target = copy.deepcopy(self.critics).requires_grad_(False)
         self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=config.actor_lr, fused=True)
         self.critic_optimizer = torch.optim.Adam(self.critics.parameters(), lr=config.critic_lr, fused=True)
+        # optimizer.zero_grad() / .step(), the same numbers without their per-call bookkeeping (optim.py);
+        # textbook = True calls the optimisers' own methods (a test shows both train alike, bit for bit)
+        self.textbook = False
+        self._adam_steps = {id(o): AdamStep(o) for o in (self.actor_optimizer, self.critic_optimizer)}
         self._actor_params = list(self.actor.parameters())
         # eq. (5)-(6) act on both targets at once: theta' <- tau theta + (1 - tau) theta'
         self._target_params = [*self.actor_target.parameters(), *self.critics_target.parameters()]
@@ -175,9 +180,9 @@ class Agent:
         critic_loss_value = loss_q.item()
         if not math.isfinite(critic_loss_value):  # checked before the step: weights stay finite
             raise NumericalError(f"critic loss became {critic_loss_value} at update {self.n_updates + 1}")
-        self.critic_optimizer.zero_grad(set_to_none=True)
+        self._zero_grad(self.critic_optimizer)
         loss_q.backward()
-        self.critic_optimizer.step()
+        self._step(self.critic_optimizer)
 
         priority = None
         if self.priority_fn is not None:
@@ -194,9 +199,9 @@ class Agent:
         if self.n_updates % spec.policy_delay == 0:
             q_pi = self.critics(batch.obs, self.actor(batch.obs))  # Q_i(s, mu(s))
             loss_pi = actor_loss(q_pi, spec.actor_objective)  # eq. (4)
-            self.actor_optimizer.zero_grad(set_to_none=True)
+            self._zero_grad(self.actor_optimizer)
             loss_pi.backward(inputs=self._actor_params)  # chain rule of eq. (4); critics untouched
-            self.actor_optimizer.step()
+            self._step(self.actor_optimizer)
             soft_update(self._target_params, self._online_params, cfg.tau)  # eq. (5), (6)
 
         # tensors, turned into numbers only when someone reads them (logging every log_every updates)
@@ -206,6 +211,18 @@ class Agent:
         if trace:
             out["trace"] = self._trace(batch, beta, y_i, y, q.detach(), priority, out)
         return out
+
+    def _zero_grad(self, optimizer: torch.optim.Optimizer) -> None:
+        if self.textbook:
+            optimizer.zero_grad(set_to_none=True)
+        else:
+            zero_grad(self._adam_steps[id(optimizer)].params)
+
+    def _step(self, optimizer: torch.optim.Optimizer) -> None:
+        if self.textbook:
+            optimizer.step()
+        else:
+            self._adam_steps[id(optimizer)]()
 
     def _trace(self, batch, beta, y_i, y, q, priority, losses) -> dict[str, Any]:
         """Every named intermediate of one update, as numpy arrays (``None`` where not used)."""
@@ -259,5 +276,7 @@ class Agent:
         self.critics_target.load_state_dict(state["critics_target"])
         self.actor_optimizer.load_state_dict(state["actor_optimizer"])
         self.critic_optimizer.load_state_dict(state["critic_optimizer"])
+        for step in self._adam_steps.values():
+            step.reset()
         self.generator.set_state(state["generator"])
         self.n_updates = int(state["n_updates"])

@@ -26,6 +26,7 @@ from collections.abc import Sequence
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 
@@ -76,10 +77,24 @@ class Actor(nn.Module):
         self.net = mlp([obs_dim, *hidden_sizes, self.act_dim], generator)
         self.register_buffer("action_scale", (high - low) / 2.0)
         self.register_buffer("action_bias", (high + low) / 2.0)
+        # the same tensors as self.net's layers and the buffers, held in a plain list so that forward
+        # does not look each one up through nn.Module.__getattr__ (in-place updates keep them current)
+        linears = [m for m in self.net if isinstance(m, nn.Linear)]
+        self._tensors = ([(m.weight, m.bias) for m in linears], self.action_bias, self.action_scale)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        r"""$\mu(s) = c + h \odot \tanh(f_\theta(s))$, shape ``(B, act_dim)``."""
-        return self.action_bias + self.action_scale * torch.tanh(self.net(obs))
+        r"""$\mu(s) = c + h \odot \tanh(f_\theta(s))$, shape ``(B, act_dim)``.
+
+        $f_\theta$ is ``self.net`` (linear, ReLU, ..., linear), computed layer by layer with the
+        functional ops: the same numbers as ``self.net(obs)``, without a module call per layer.
+        """
+        layers, bias, scale = self._tensors
+        h, last = obs, len(layers) - 1
+        for i, (weight, b) in enumerate(layers):
+            h = F.linear(h, weight, b)
+            if i < last:
+                h = torch.relu(h)
+        return bias + scale * torch.tanh(h)
 
 
 class EnsembleLinear(nn.Module):
@@ -126,6 +141,7 @@ class Critics(nn.Module):
         self.layers = nn.ModuleList(
             EnsembleLinear(self.n_critics, n_in, n_out, generator) for n_in, n_out in itertools.pairwise(sizes)
         )
+        self._tensors = [(layer.weight, layer.bias) for layer in self.layers]  # (see Actor._tensors)
 
     def forward(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         r"""All $Q_i(s, a)$ at once.
@@ -147,8 +163,9 @@ class Critics(nn.Module):
         else:
             assert action.shape == (k, batch, self.act_dim), f"action must be ({k}, B, {self.act_dim})"
             x = torch.cat([obs.expand(k, batch, -1), action], dim=-1)
-        for i, layer in enumerate(self.layers):
-            x = layer(x)
-            if i < len(self.layers) - 1:
+        last = len(self._tensors) - 1
+        for i, (weight, bias) in enumerate(self._tensors):
+            x = torch.baddbmm(bias, x, weight)  # = self.layers[i](x), without the module call
+            if i < last:
                 x = torch.relu(x)
         return x.squeeze(-1)

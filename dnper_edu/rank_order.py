@@ -83,6 +83,7 @@ class RankOrder:
         self.size = 0
         # the base: keys at the last fold, sorted (two buffers, so that a fold allocates nothing)
         self._buffers = (np.zeros(self.capacity, dtype=np.complex128), np.zeros(self.capacity, dtype=np.complex128))
+        self._scratch = np.zeros(self.capacity, dtype=np.complex128)  # the live base entries, during a fold
         self._base = self._buffers[0][:0]
         self._is_change = np.zeros(self.capacity, dtype=bool)
         self._pending: list[tuple[np.ndarray, np.ndarray]] = []  # (slots, old priorities) not yet merged
@@ -234,7 +235,7 @@ class RankOrder:
         if holes.shape[0]:
             live = np.ones(base.shape[0], dtype=bool)
             live[holes] = False
-            out[from_base] = base[live]
+            out[from_base] = np.compress(live, base, out=self._scratch[: n - changes.shape[0]])
         else:
             out[from_base] = base
         out[where] = changes

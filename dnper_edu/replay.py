@@ -139,10 +139,19 @@ def stratified_ranks(cumulative: np.ndarray, batch_size: int, rng: np.random.Gen
     return np.minimum(rank_index, cumulative.shape[0] - 1)
 
 
-def merge_duplicates(indices: np.ndarray, priorities: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Each slot once (sorted), with the mean of the new priorities of its copies in the batch."""
-    by_slot = indices.argsort(kind="stable")
-    slots, values = indices[by_slot], priorities[by_slot]
+def merge_duplicates(
+    indices: np.ndarray, priorities: np.ndarray, grouped: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each slot once, with the mean of the new priorities of its copies in the batch.
+
+    ``grouped``: the copies of a slot are already next to each other (a batch as the rank sampler
+    drew it: by rank), so no sort is needed; otherwise the slots come out sorted.
+    """
+    if grouped:
+        slots, values = indices, priorities
+    else:
+        by_slot = indices.argsort(kind="stable")
+        slots, values = indices[by_slot], priorities[by_slot]
     first = np.empty(slots.shape[0], dtype=bool)
     first[:1] = True
     np.not_equal(slots[1:], slots[:-1], out=first[1:])
@@ -325,7 +334,9 @@ class SortedRankReplay(UniformReplay):
         assert indices.shape == priorities.shape, "one priority per sampled index"
         if not np.isfinite(priorities).all():
             raise FloatingPointError("priority is NaN or infinite; the buffer keeps its previous priorities")
-        slots, values = merge_duplicates(np.asarray(indices, dtype=np.int64), priorities)
+        # a batch this buffer just drew comes by rank: the copies of a slot are neighbours
+        grouped = indices is self.last_indices and self.last_ranks is not None
+        slots, values = merge_duplicates(np.asarray(indices, dtype=np.int64), priorities, grouped)
         old = self.priority[slots]
         self.priority[slots] = values
         self.max_priority = max(self.max_priority, float(values.max()))
