@@ -27,8 +27,13 @@ def machine() -> dict[str, Any]:
     import torch
 
     try:
+        here = Path(__file__).parent
         commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                                cwd=Path(__file__).parent, check=False).stdout.strip()
+                                cwd=here, check=False).stdout.strip()
+        changed = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", "../dnper_edu",
+                                  "../tui", "*.py"], capture_output=True, text=True, cwd=here, check=False).stdout
+        if commit and changed.strip():
+            commit += "+uncommitted changes"  # the numbers are not those of the commit alone
     except OSError:
         commit = ""
     return {

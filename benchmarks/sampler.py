@@ -56,23 +56,25 @@ def time_steps(buffer: SortedRankReplay, steps: int, rng: np.random.Generator) -
 
 
 def new_transition_draws(cls: type, n: int, steps: int, window: int = 200, seed: int = 3) -> float:
-    """Mean number of draws of a transition in its first ``window`` steps after it was added."""
+    """Mean number of draws of a transition in its first ``window`` steps after it was added
+    (over the transitions added in the first ``steps - window`` steps)."""
     buffer = full_buffer(cls, n, seed)
     rng = np.random.default_rng(seed)
     born = np.full(n, -1)
-    counts: list[int] = []
     draws = np.zeros(n, dtype=np.int64)
+    counted: list[int] = []
     for step in range(steps):
         slot = buffer.pos
-        if born[slot] >= 0 and step - born[slot] >= window:
-            counts.append(int(draws[slot]))
+        if born[slot] >= 0:
+            counted.append(int(draws[slot]))  # the transition it overwrites is done (n >= steps: never here)
         buffer.add(OBS, ACT, -1.0, OBS, False)
         born[slot], draws[slot] = step, 0
         batch = buffer.sample(BATCH, beta=0.5)
-        young = (step - born[batch.indices] < window) & (born[batch.indices] >= 0)
+        young = (born[batch.indices] >= 0) & (step - born[batch.indices] < window)
         np.add.at(draws, batch.indices[young], 1)
         buffer.update_priorities(batch.indices, rng.normal(size=BATCH))
-    return float(np.mean(counts))
+    old_enough = (born >= 0) & (born <= steps - window)
+    return float(np.mean(counted + draws[old_enough].tolist()))
 
 
 def main() -> None:

@@ -17,6 +17,7 @@ Both are evaluated by the same function, on the same start states (dnper_edu.eva
 from __future__ import annotations
 
 import argparse
+import math
 import statistics
 import time
 
@@ -117,8 +118,10 @@ def main() -> None:
     rows, medians = [], {}
     for label in dict.fromkeys(r["candidate"] for r in results):
         mine = [r for r in results if r["candidate"] == label]
-        secs = [r["seconds"] for r in mine if r["solved"]]
-        medians[label] = statistics.median(secs) if len(secs) == len(mine) else None
+        # a seed that never reaches the threshold counts as infinitely slow: the median needs half to solve
+        secs = [r["seconds"] if r["solved"] else math.inf for r in mine]
+        median = statistics.median(secs)
+        medians[label] = None if math.isinf(median) else median
         rows.append([
             label,
             " ".join("not reached" if not r["solved"] else f"{r['seconds']:.1f} s (step {r['step']})" for r in mine),
@@ -126,7 +129,7 @@ def main() -> None:
         ])
     table = (f"Time to solve Pendulum-v1 (first deterministic 10-episode evaluation at {THRESHOLD:.0f} or better, "
              f"evaluations every {eval_every} steps, at most {max_steps} steps), seeds {seeds}:\n\n")
-    table += markdown_table(["candidate", "per seed", "median"], rows)
+    table += markdown_table(["candidate", "per seed", "median (not reached counts as infinitely slow)"], rows)
     ratio = None
     values = list(medians.values())
     if len(values) == 2 and None not in values:

@@ -20,6 +20,7 @@ from .runs import Run, RunDir, read_run
 from .training import (
     Checkpointed,
     Control,
+    EnvStep,
     EpisodeEnd,
     Evaluation,
     Finished,
@@ -43,6 +44,7 @@ __all__ = [
     "ConfigError",
     "Control",
     "DnperError",
+    "EnvStep",
     "EnvironmentSpecError",
     "EpisodeEnd",
     "Evaluation",

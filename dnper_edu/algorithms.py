@@ -132,6 +132,8 @@ class Agent:
         self.textbook = False
         self._adam_steps = {id(o): AdamStep(o) for o in (self.actor_optimizer, self.critic_optimizer)}
         self._actor_params = list(self.actor.parameters())
+        scale, bias = self.actor.action_scale, self.actor.action_bias
+        self._bounds = ((bias - scale).numpy(), (bias + scale).numpy(), scale.numpy())  # float32, as torch has them
         # eq. (5)-(6) act on both targets at once: theta' <- tau theta + (1 - tau) theta'
         self._target_params = [*self.actor_target.parameters(), *self.critics_target.parameters()]
         self._online_params = [*self.actor.parameters(), *self.critics.parameters()]
@@ -151,12 +153,12 @@ class Agent:
         deterministic policy used for evaluation.
         """
         with torch.inference_mode():
-            action = self.actor(torch.as_tensor(obs, dtype=torch.float32).unsqueeze(0))[0]
-            if noise is not None:
-                scale, bias = self.actor.action_scale, self.actor.action_bias
-                action = action + scale * torch.as_tensor(noise, dtype=torch.float32)
-                action = torch.clamp(action, bias - scale, bias + scale)
-        return action.numpy()
+            action = self.actor(torch.as_tensor(obs, dtype=torch.float32).unsqueeze(0))[0].numpy()
+        if noise is None:
+            return action
+        # the same float32 arithmetic as in torch, in numpy: one tiny array, no torch calls
+        low, high, scale = self._bounds
+        return np.clip(action + scale * np.asarray(noise, dtype=np.float32), low, high)
 
     # -- learning ---------------------------------------------------------------------------
     def update(self, buffer: UniformReplay, beta: float = 1.0, trace: bool = False) -> dict[str, Any]:

@@ -156,7 +156,16 @@ class Config:
 def setting_help(name: str) -> str:
     """The help string of one setting, with its allowed values."""
     f = {f.name: f for f in dataclasses.fields(Config)}[name]
-    return f"{f.metadata['help']} ({_allowed(f)}; default {f.default!r})"
+    return f"{f.metadata['help']} [{_allowed(f)}; default {format_setting(f.default)}]"
+
+
+def format_setting(value: Any) -> str:
+    """A setting as one types it on the command line: ``128,128``, ``none``, ``Pendulum-v1``."""
+    if value is None:
+        return "none"
+    if isinstance(value, (tuple, list)):
+        return ",".join(str(v) for v in value)
+    return str(value)
 
 
 def _allowed(f: dataclasses.Field) -> str:

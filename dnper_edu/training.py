@@ -90,13 +90,24 @@ class Paused:
 
 
 @dataclass(frozen=True)
+class EnvStep:
+    """One environment step: what the agent saw and did (sent only if ``Trainer.step_events``)."""
+
+    step: int
+    episode: int
+    obs: np.ndarray
+    action: np.ndarray
+    reward: float
+
+
+@dataclass(frozen=True)
 class Finished:
     step: int
     reason: str  # "done" (total_steps reached), "partial" (run(steps=...) ended), "stopped", "error"
     wall_time: float
 
 
-Event = EpisodeEnd | UpdateLog | UpdateTrace | Evaluation | Checkpointed | Paused | Finished
+Event = EpisodeEnd | UpdateLog | UpdateTrace | Evaluation | Checkpointed | Paused | Finished | EnvStep
 Observer = Callable[[Event], None]
 
 
@@ -239,6 +250,7 @@ class Trainer:
         self.rng = seeding.numpy_generator(config.seed, "warmup")  # warm-up actions
         self.observers: list[Observer] = list(observers)
         self.control = control
+        self.step_events = False  # emit an EnvStep event after every environment step (a live view of the agent)
         self.run_dir = None
         if run_dir is not None:  # created only now that the config and environment passed their checks
             self.run_dir = RunDir(run_dir)
@@ -350,6 +362,8 @@ class Trainer:
             action = self.agent.act(self._obs, self.noise())
         next_obs, reward, terminated, truncated, _ = self.env.step(action)
         self.buffer.add(self._obs, action, float(reward), next_obs, terminated)
+        if self.step_events:
+            self.emit(EnvStep(self.step + 1, self.episode, next_obs, action, float(reward)))
         self.episode_actions.append(action)
         self.episode_return += float(reward)
         self.episode_length += 1
@@ -418,6 +432,7 @@ class Trainer:
         if self.step >= cfg.total_steps:  # a finished run (resumed after its final checkpoint): nothing to add
             if self.run_dir is not None:
                 self.run_dir.unlock()
+            self.emit(Finished(self.step, "done", self.wall_time))
             return TrainResult(self.step, self.episode, "done", self.last_eval, list(self.episode_returns))
         if self.run_dir is not None:
             self.run_dir.lock()  # (a no-op if this trainer already holds it)

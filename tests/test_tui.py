@@ -27,6 +27,11 @@ async def wait_for(pilot, condition, timeout=30.0):
     raise AssertionError("timed out waiting for the app")
 
 
+def number(text):
+    """A compact number of the step table back to a float ("-1.2k" is -1200)."""
+    return float(text[:-1]) * 1e3 if text.endswith("k") else float(text)
+
+
 def shown_step(app):
     snap = app.model.snapshot
     return -1 if snap is None else snap.step
@@ -67,10 +72,10 @@ def test_header_counts_pause_stops_step_key_is_one_update_quit_checkpoints(tmp_p
             rank_order = np.argsort(trace["ranks"], kind="stable")
             headers = [h for _, h in STEP_COLUMNS]
             assert first_row[headers.index("slot")] == str(trace["indices"][rank_order[0]])
-            y_shown = float(first_row[headers.index("y (11)")])
-            assert y_shown == pytest.approx(trace["y"][rank_order[0]], abs=1e-3)
-            p_shown = float(first_row[headers.index("p (14)")])
-            assert p_shown == pytest.approx(trace["priority"][rank_order[0]], rel=1e-3, abs=1e-3)
+            y_shown = number(first_row[headers.index("y 11")])
+            assert y_shown == pytest.approx(trace["y"][rank_order[0]], rel=6e-3, abs=1e-3)  # 3 significant digits
+            p_shown = number(first_row[headers.index("p 14")])
+            assert p_shown == pytest.approx(trace["priority"][rank_order[0]], rel=6e-3, abs=1e-3)
 
             await pilot.press("q")
             await pilot.pause(0.5)
@@ -151,6 +156,57 @@ def test_snapshot(snap_compare, size, tab):
 
     try:
         assert snap_compare(app, terminal_size=size, run_before=settle)
+    finally:
+        app.session.stop()
+        app.session.join(timeout=5)
+
+
+def test_ten_fast_n_presses_run_ten_updates():
+    session = ThreadSession(config=small(), paused=True)
+    app = DnperTui(session)
+
+    async def scenario():
+        async with app.run_test(size=(120, 40)) as pilot:
+            await wait_for(pilot, lambda: app.model.paused_at is not None, timeout=60)
+            _, updates = app.model.paused_at
+            for _ in range(10):
+                await pilot.press("n")  # as fast as the keyboard sends them
+            await wait_for(pilot, lambda: app.model.trace is not None and app.model.trace["update"] == updates + 10,
+                           timeout=60)
+            await pilot.pause(1.0)
+            assert app.model.trace["update"] == updates + 10 and app.queued_steps == 0
+            assert session.control.state == "paused"
+            await pilot.press("q")
+
+    asyncio.run(scenario())
+    assert session.join(timeout=10)
+
+
+def step_tab_app():
+    """A deterministic app paused after one traced update, on the Step tab."""
+    trainer = Trainer(tiny(total_steps=5000, learning_starts=400, log_every=25, eval_every=700))
+    trainer.run(steps=800)
+    session = ThreadSession(trainer=trainer, paused=True)
+    return DnperTui(session)
+
+
+def test_snapshot_step_tab_80x24_every_column(snap_compare):
+    os.environ.pop("NO_COLOR", None)
+    app = step_tab_app()
+
+    async def settle(pilot):
+        await wait_for(pilot, lambda: app.model.paused_at is not None)
+        await pilot.press("3")
+        await pilot.press("n")
+        await wait_for(pilot, lambda: app.model.trace is not None and app.model.paused_at is not None
+                       and app.model.paused_at[0] == 801)
+        await pilot.pause(0.6)
+        # every column of eq. 8 to 14 is on screen at 80 columns, no scrolling
+        table = app.query_one(StepTable)
+        assert sum(c.get_render_width(table) for c in table.ordered_columns) <= 80
+
+    try:
+        assert snap_compare(app, terminal_size=(80, 24), run_before=settle)
     finally:
         app.session.stop()
         app.session.join(timeout=5)

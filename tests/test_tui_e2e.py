@@ -1,7 +1,10 @@
-"""dnper-tui in a real terminal: tmux starts it, we read the screen, press q, check what is left."""
+"""dnper-tui in a real terminal: tmux starts it, we read the screen, leave it every way a user can,
+and check that the run was kept and that the printed resume command works."""
 
+import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -11,38 +14,137 @@ import pytest
 
 from dnper_edu.runs import load_checkpoint
 
-pytestmark = pytest.mark.skipif(shutil.which("tmux") is None, reason="needs tmux (.ci/run installs it)")
+pytestmark = pytest.mark.skipif(shutil.which("tmux") is None and not os.environ.get("CI"),
+                                reason="needs tmux (.ci/run installs it)")
+TUI = f"{sys.executable} -m dnper_tui.app"
+TINY = "--total-steps 100000 --hidden-sizes 32,32 --learning-starts 300"
 
 
-def tmux(socket, *args):
-    return subprocess.run(["tmux", "-L", socket, *args], capture_output=True, text=True, check=False)
+class Terminal:
+    """One tmux session running one command; ``screen()`` is what a user sees."""
+
+    def __init__(self, tmp_path, command: str, size=(100, 30)) -> None:
+        self.socket = f"dnper-{uuid.uuid4().hex[:8]}"
+        self.status = tmp_path / f"status-{self.socket}"
+        self.out = tmp_path / f"out-{self.socket}"
+        wrapped = f"{command} 2> {self.out}.err; echo $? > {self.status}"
+        self.tmux("new-session", "-d", "-s", "t", "-x", str(size[0]), "-y", str(size[1]), wrapped)
+
+    def tmux(self, *args):
+        return subprocess.run(["tmux", "-L", self.socket, *args], capture_output=True, text=True, check=False)
+
+    def screen(self) -> str:
+        return self.tmux("capture-pane", "-t", "t", "-p").stdout
+
+    def keys(self, *keys: str) -> None:
+        self.tmux("send-keys", "-t", "t", *keys)
+
+    def pid(self) -> int:
+        """The app's process (the pane runs a shell, which runs the app)."""
+        shell = int(self.tmux("display-message", "-p", "-t", "t", "#{pane_pid}").stdout.strip())
+        children = subprocess.run(["pgrep", "-P", str(shell)], capture_output=True, text=True).stdout.split()
+        return int(children[0])
+
+    def wait_for(self, pattern: str, timeout: float = 90.0) -> str:
+        deadline, screen = time.time() + timeout, ""
+        while time.time() < deadline:
+            screen = self.screen()
+            if re.search(pattern, screen):
+                return screen
+            time.sleep(0.2)
+        raise AssertionError(f"timed out waiting for {pattern!r}; the screen:\n{screen}")
+
+    def exit_status(self, timeout: float = 60.0) -> int:
+        deadline = time.time() + timeout
+        while time.time() < deadline:
+            if self.status.exists() and self.status.read_text().strip():
+                return int(self.status.read_text())
+            time.sleep(0.1)
+        raise AssertionError(f"the app did not exit; the screen:\n{self.screen()}")
+
+    def stderr(self) -> str:
+        path = self.out.with_name(self.out.name + ".err")
+        return path.read_text() if path.exists() else ""
+
+    def close(self) -> None:
+        self.tmux("kill-server")
 
 
-def test_start_watch_quit_in_tmux(tmp_path):
-    socket = f"dnper-{uuid.uuid4().hex[:8]}"
-    run, status = tmp_path / "run", tmp_path / "status"
-    command = (f"{sys.executable} -m dnper_tui.app --out {run} --total-steps 100000 --hidden-sizes 32,32 "
-               f"--learning-starts 300; echo $? > {status}")
-    tmux(socket, "new-session", "-d", "-s", "e2e", "-x", "100", "-y", "30", command)
+def wait_running(term, past: int = 500) -> None:
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        screen = term.screen()
+        match = re.search(r"step ([\d,]+)/100,000", screen)
+        if "RUNNING" in screen and match and int(match.group(1).replace(",", "")) > past:
+            return
+        time.sleep(0.25)
+    raise AssertionError(f"dnper-tui did not show a running training:\n{term.screen()}")
+
+
+@pytest.mark.parametrize(("how", "expected"), [("q", 0), ("C-q", 0), ("C-c", 0), ("SIGTERM", 143)])
+def test_every_way_out_keeps_the_run(tmp_path, how, expected):
+    run = tmp_path / "run"
+    term = Terminal(tmp_path, f"{TUI} --out {run} {TINY}")
     try:
-        screen = ""
-        for _ in range(240):
-            time.sleep(0.25)
-            screen = tmux(socket, "capture-pane", "-t", "e2e", "-p").stdout
-            match = re.search(r"step ([\d,]+)/100,000", screen)
-            if "RUNNING" in screen and match and int(match.group(1).replace(",", "")) > 500:
-                break
+        wait_running(term)
+        assert "dnper Pendulum-v1" in term.screen()
+        started = time.time()
+        if how == "SIGTERM":
+            os.kill(term.pid(), signal.SIGTERM)
         else:
-            pytest.fail(f"dnper-tui did not show a running training:\n{screen}")
-        assert "dnper Pendulum-v1" in screen and "q quit" in screen and "returns" in screen, screen
-        tmux(socket, "send-keys", "-t", "e2e", "q")
-        for _ in range(120):
-            time.sleep(0.25)
-            if status.exists() and status.read_text().strip():
-                break
-        assert status.read_text().strip() == "0"
+            term.keys(how)
+        assert term.exit_status() == expected
+        assert time.time() - started < 5.0  # (measured under a second on an idle machine)
         state = load_checkpoint(run / "checkpoint.pt")
         assert state["counters"]["step"] > 500
-        assert (run / "episodes.csv").read_text().count("\n") > 2
+        screen = term.screen()
+        assert f"dnper-tui --resume {run}" in screen  # the terminal is back, with the way to go on
+        resumed = subprocess.run([sys.executable, "-m", "dnper_edu.cli", "train", "--resume", str(run),
+                                  "--total-steps", str(state["counters"]["step"] + 300), "--quiet"],
+                                 capture_output=True, text=True, timeout=300)
+        assert resumed.returncode == 0, resumed.stderr
     finally:
-        tmux(socket, "kill-server")
+        term.close()
+
+
+def test_ppo_is_refused_before_the_screen_opens(tmp_path):
+    result = subprocess.run([sys.executable, "-m", "dnper_tui.app", "--algo", "ppo", "--out", str(tmp_path / "r")],
+                            capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL)
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "algo ppo comes from Stable-Baselines3" in lines[0]
+    assert "dnper-edu train --algo ppo" in lines[0]
+    assert not (tmp_path / "r").exists()
+
+
+def test_a_resumed_finished_run_says_done_with_its_final_evaluation(tmp_path):
+    run = tmp_path / "run"
+    subprocess.run([sys.executable, "-m", "dnper_edu.cli", "train", "--out", str(run), "--total-steps", "1200",
+                    "--hidden-sizes", "16,16", "--learning-starts", "300", "--eval-episodes", "2", "--quiet"],
+                   check=True, timeout=300)
+    term = Terminal(tmp_path, f"{TUI} --resume {run}", size=(120, 30))
+    try:
+        screen = term.wait_for(r"DONE")
+        assert "1,200/1,200" in screen and "final eval" in screen, screen
+        term.keys("3")
+        screen = term.wait_for("Training has ended")
+        term.keys("q")
+        assert term.exit_status() == 0
+    finally:
+        term.close()
+
+
+def test_question_mark_opens_the_help(tmp_path):
+    term = Terminal(tmp_path, f"{TUI} --out {tmp_path / 'run'} {TINY} --paused")
+    try:
+        term.wait_for(r"PAUSED")
+        term.keys("?")
+        screen = term.wait_for("dnper-tui: keys")
+        assert "one slot can appear twice" in screen.lower() or "Training [1]" in screen
+        term.keys("Escape")
+        time.sleep(0.5)
+        assert "dnper-tui: keys" not in term.screen()
+        term.keys("q")
+        assert term.exit_status() == 0
+    finally:
+        term.close()

@@ -1,30 +1,40 @@
 r"""Training off the UI loop: a session runs the `dnper_edu.training.Trainer` in a thread
 or in a child process, and talks to the UI only through
 
-* the training loop's **events** (and a periodic `BufferSnapshot`), put on a queue that the
-  UI drains a few times per second, and
+* the training loop's **events** (and a periodic `BufferSnapshot`, and at most ~20 `EnvStep`
+  events a second for the agent's drawing), put on a queue that the UI drains a few times per second;
 * a **control channel**: pause, resume, step one update, save a checkpoint, stop.
 
-The two backends have the same interface; ``benchmarks/tui_overhead.py`` measures both.
+The two backends have the same interface; ``benchmarks/tui_overhead.py`` measures both. In the
+process backend the child's standard error goes to a log file (``RUN_DIR/tui-training.log``, or a
+temporary file without a run folder), so that a crash of the child cannot scribble over the screen
+and the UI can show its last line.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import queue
+import signal
+import sys
+import tempfile
 import threading
 import time
 import traceback
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from dnper_edu import Config, Control, Trainer
 from dnper_edu.errors import DnperError
-from dnper_edu.training import EpisodeEnd, Event, Finished, Paused, UpdateLog, UpdateTrace
+from dnper_edu.runs import read_csv
+from dnper_edu.training import EnvStep, EpisodeEnd, Event, Finished, Paused, UpdateLog, UpdateTrace
 
 SNAPSHOT_INTERVAL = 0.25  # seconds between buffer snapshots (the UI refreshes at about 4 Hz)
+FRAME_INTERVAL = 0.05  # seconds between EnvStep events forwarded to the UI (the agent's drawing)
 
 
 @dataclass(frozen=True)
@@ -41,6 +51,14 @@ class Started:
     alpha: float
     prioritized: bool
     returns: tuple[tuple[int, float], ...]
+    n_critics: int = 2
+    priority: str | None = None  # "td", "dnper" or None (uniform replay)
+    policy_delay: int = 1
+    target_noise: bool = True
+    actor_objective: str = "min"
+    updates: tuple[dict[str, Any], ...] = ()  # the rows of updates.csv so far (a resumed run)
+    evals: tuple[tuple[int, float, float], ...] = ()  # (step, mean, std) of eval.csv so far
+    log_path: str | None = None  # where the training process writes its errors
 
 
 @dataclass(frozen=True)
@@ -87,17 +105,24 @@ def snapshot(trainer: Trainer) -> BufferSnapshot:
     )
 
 
+@dataclass
 class Forwarder:
-    """Observer in the training thread: forwards events, adds a buffer snapshot now and then."""
+    """Observer in the training thread: forwards events, adds a buffer snapshot now and then, and
+    thins the per-step events out to about 20 a second."""
 
-    def __init__(self, trainer_ref: list[Trainer], out: Any) -> None:
-        self.trainer_ref = trainer_ref
-        self.out = out
-        self._last = 0.0
+    trainer_ref: list[Trainer]
+    out: Any
+    _last: float = 0.0
+    _last_frame: float = field(default=0.0)
 
     def __call__(self, event: Event) -> None:
-        self.out.put(event)
         now = time.perf_counter()
+        if isinstance(event, EnvStep):
+            if now - self._last_frame >= FRAME_INTERVAL:
+                self._last_frame = now
+                self.out.put(event)
+            return
+        self.out.put(event)
         urgent = isinstance(event, (UpdateTrace, Paused, Finished))
         due = isinstance(event, (UpdateLog, EpisodeEnd)) and now - self._last >= SNAPSHOT_INTERVAL
         if (urgent or due) and self.trainer_ref:
@@ -111,28 +136,49 @@ def build_trainer(config: Config | None, run_dir: str | None, resume: str | None
         trainer = Trainer.resume(resume, observers=[forwarder], control=control)
     else:
         trainer = Trainer(config, run_dir, observers=[forwarder], control=control)
+    trainer.step_events = True
     forwarder.trainer_ref.append(trainer)
     return trainer
 
 
-def started_event(trainer: Trainer) -> Started:
-    cfg = trainer.config
+def _history(trainer: Trainer) -> tuple[tuple[dict[str, Any], ...], tuple[tuple[int, float, float], ...]]:
+    """The update rows and evaluations a resumed run has already written to its folder."""
+    if trainer.run_dir is None:
+        return (), ()
+    path = trainer.run_dir.path
+    updates: tuple[dict[str, Any], ...] = ()
+    evals: tuple[tuple[int, float, float], ...] = ()
+    if (path / "updates.csv").exists():
+        table = read_csv(path / "updates.csv")
+        n = len(table.get("step", ()))
+        updates = tuple({k: (None if v[i] != v[i] else float(v[i])) for k, v in table.items()} for i in range(n))
+    if (path / "eval.csv").exists():
+        table = read_csv(path / "eval.csv")
+        evals = tuple(zip(table["step"].astype(int).tolist(), table["mean_return"].tolist(),
+                          table["std_return"].tolist(), strict=True)) if "step" in table else ()
+    return updates, evals
+
+
+def started_event(trainer: Trainer, log_path: str | None = None) -> Started:
+    cfg, spec = trainer.config, trainer.spec
     returns = tuple(zip(trainer.episode_end_steps, trainer.episode_returns, strict=True))
+    updates, evals = _history(trainer)
     return Started(cfg.algo, cfg.env_id, cfg.seed, cfg.total_steps, trainer.step, trainer.episode,
                    None if trainer.run_dir is None else str(trainer.run_dir.path), cfg.alpha,
-                   trainer.buffer.prioritized, returns)
+                   trainer.buffer.prioritized, returns, spec.n_critics, spec.priority, spec.policy_delay,
+                   spec.target_noise, spec.actor_objective, updates, evals, log_path)
 
 
-def _train(trainer: Trainer, out: Any) -> None:
-    out.put(started_event(trainer))
+def _train(trainer: Trainer, out: Any, log_path: str | None = None) -> None:
+    out.put(started_event(trainer, log_path))
     out.put(snapshot(trainer))
     try:
         trainer.run()
     except DnperError as err:
         out.put(Failed(str(err)))
     except Exception as err:  # a bug: keep the UI alive long enough to say so
-        out.put(Failed(f"{type(err).__name__}: {err} (see the log)"))
         traceback.print_exc()
+        out.put(Failed(f"{type(err).__name__}: {err}"))
 
 
 class _Session:
@@ -141,6 +187,7 @@ class _Session:
     backend = ""
     control: Any
     events: Any
+    log_path: str | None = None
     _worker: Any  # a threading.Thread or a multiprocessing Process
 
     def start(self) -> None:
@@ -169,13 +216,24 @@ class _Session:
     def alive(self) -> bool:
         return self._worker.is_alive()
 
+    @property
+    def exitcode(self) -> int | None:
+        return getattr(self._worker, "exitcode", None)
+
+    def last_log_line(self) -> str:
+        """The last line the training side wrote to its error log ('' if none)."""
+        if not self.log_path or not Path(self.log_path).exists():
+            return ""
+        lines = [ln.strip() for ln in Path(self.log_path).read_text(errors="replace").splitlines() if ln.strip()]
+        return lines[-1] if lines else ""
+
     def poll(self) -> list[Any]:
         """Everything the training side sent since the last poll."""
         items = []
         while True:
             try:
                 items.append(self.events.get_nowait())
-            except queue.Empty:
+            except (queue.Empty, OSError, ValueError):
                 return items
 
 
@@ -192,6 +250,7 @@ class ThreadSession(_Session):
         if trainer is not None:  # an already built trainer (tests, notebooks)
             trainer.observers.append(forwarder)
             trainer.control = self.control
+            trainer.step_events = True
             forwarder.trainer_ref.append(trainer)
             self.trainer = trainer
         else:
@@ -201,9 +260,27 @@ class ThreadSession(_Session):
 
 
 def _child(config_dict: dict | None, run_dir: str | None, resume: str | None, paused: bool,
-           events: Any, commands: Any) -> None:
-    """The child process: build the trainer, serve the control channel, train."""
+           events: Any, commands: Any, log_path: str) -> None:
+    """The child process: errors to the log file, build the trainer, serve the control channel, train."""
+    log = open(log_path, "a", buffering=1)  # noqa: SIM115 (the child's stderr until it ends)
+    os.dup2(log.fileno(), 2)  # also what C code and a dying interpreter write
+    sys.stderr = log
     control = Control(paused=paused)
+    # the app decides when to stop: a hang-up or Ctrl+C of the terminal reaches it, and it tells us;
+    # a SIGTERM sent to us directly stops training like the app's q (the checkpoint is written)
+    signal.signal(signal.SIGHUP, signal.SIG_IGN)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, lambda signum, frame: control.stop())
+    parent = os.getppid()
+
+    def watch_parent() -> None:  # the app died without a word (SIGKILL): stop and save, do not train on alone
+        while not control.stop_requested:
+            if os.getppid() != parent:
+                control.stop()
+                return
+            time.sleep(0.5)
+
+    threading.Thread(target=watch_parent, daemon=True).start()
     forwarder = Forwarder([], events)
     try:
         config = None if config_dict is None else Config.from_dict(config_dict)
@@ -222,7 +299,7 @@ def _child(config_dict: dict | None, run_dir: str | None, resume: str | None, pa
                 return
 
     threading.Thread(target=serve, daemon=True).start()
-    _train(trainer, events)
+    _train(trainer, events, log_path)
 
 
 class ProcessSession(_Session):
@@ -235,11 +312,24 @@ class ProcessSession(_Session):
         ctx = mp.get_context("spawn")
         self.events = ctx.Queue()
         commands = ctx.Queue()
+        folder = resume or run_dir
+        if folder is not None:
+            Path(folder).mkdir(parents=True, exist_ok=True)
+            self.log_path = str(Path(folder) / "tui-training.log")
+        else:
+            fd, self.log_path = tempfile.mkstemp(prefix="dnper-tui-", suffix=".log")
+            os.close(fd)
         self._worker = ctx.Process(
             target=_child, name="dnper-training", daemon=True,
-            args=(None if config is None else config.to_dict(), run_dir, resume, paused, self.events, commands),
+            args=(None if config is None else config.to_dict(), run_dir, resume, paused, self.events, commands,
+                  self.log_path),
         )
         self.control = _RemoteControl(commands, paused)
+
+    def terminate(self) -> None:
+        """End the child at once (only once its checkpoint is written: the UI waits for Finished)."""
+        if self._worker.is_alive():
+            self._worker.terminate()
 
 
 class _RemoteControl:
