@@ -14,6 +14,8 @@ from dnper_tui.widgets import STEP_COLUMNS, StepTable
 
 from .conftest import tiny
 
+os.environ["TEXTUAL_ANIMATIONS"] = "none"  # a tab switch draws its end state at once (snapshots under load)
+
 
 def small(**changes):
     return tiny(total_steps=200_000, learning_starts=200, log_every=20, **changes)
@@ -130,7 +132,12 @@ def test_cli_errors_are_one_line(capsys, tmp_path):
     assert main(["--buffer-size", "-5"]) == 2
     assert "buffer_size must be an integer > 0" in capsys.readouterr().err
     assert main(["--resume", str(tmp_path / "missing")]) == 2
-    assert "no checkpoint" in capsys.readouterr().err
+    assert "not a run folder" in capsys.readouterr().err
+    assert main(["--algo", "ppo", "--out", str(tmp_path / "p")]) == 2
+    err = capsys.readouterr().err
+    assert "ppo comes from Stable-Baselines3" in err and len(err.strip().splitlines()) == 1
+    assert main(["--replay", "uniform", "--priority", "td"]) == 2
+    assert "needs rank-based replay" in capsys.readouterr().err
 
 
 def paused_app():
@@ -142,7 +149,7 @@ def paused_app():
     return DnperTui(session)
 
 
-@pytest.mark.parametrize("size", [(80, 24), (120, 40)])
+@pytest.mark.parametrize("size", [(120, 40)])  # (at 80 x 24 plotext's tick labels vary run to run: see below)
 @pytest.mark.parametrize("tab", ["1", "2"])
 def test_snapshot(snap_compare, size, tab):
     os.environ.pop("NO_COLOR", None)
@@ -152,6 +159,8 @@ def test_snapshot(snap_compare, size, tab):
         # wait for the state itself (not for a time): the final snapshot of the paused run is shown
         await wait_for(pilot, lambda: app.model.meta is not None and shown_step(app) == 1400)
         await pilot.press(tab)
+        await pilot.pause(0.6)
+        app.refresh_view()  # (drawn now, whatever the machine's load)
         await pilot.pause(0.6)
 
     try:
@@ -210,3 +219,62 @@ def test_snapshot_step_tab_80x24_every_column(snap_compare):
     finally:
         app.session.stop()
         app.session.join(timeout=5)
+
+
+def screen_lines(svg: str) -> list[str]:
+    """The text rows of an exported screenshot, top to bottom."""
+    import html
+    import re
+
+    rows: dict[float, list[tuple[int, str]]] = {}
+    spans = re.findall(r'<text[^>]*x="([\d.]+)" y="([\d.]+)" textLength="([\d.]+)"[^>]*>(.*?)</text>', svg)
+    for x, y, length, body in spans:
+        body = html.unescape(body).replace("\xa0", " ")
+        width = float(length) / max(1, len(body))  # one terminal cell
+        rows.setdefault(float(y), []).append((round(float(x) / width), body))
+    lines = []
+    for _, cells in sorted(rows.items()):
+        line = [" "] * (max(c + len(t) for c, t in cells) + 1)
+        for c, t in cells:
+            line[c:c + len(t)] = t
+        lines.append("".join(line).rstrip())
+    return lines
+
+
+COLLISION = r"├[0-9.ek+-]+┤"  # a right-axis label running into the next plot's left-axis label
+
+
+def test_the_collision_check_catches_labels_that_run_together():
+    import re
+
+    assert re.search(COLLISION, "10.0┤⣀⣀⡠⠤├50.0-75.0┤⣀⣀⣀")
+    assert not re.search(COLLISION, "10.0┤⣀⣀⡠⠤├75.0 -25.0┤⣀⣀⣀")
+
+
+@pytest.mark.parametrize("tab", ["1", "2"])
+def test_80x24_every_panel_is_readable(tab):
+    """The small layout: every title is there, and no two axis labels run into each other."""
+    import re
+
+    app = paused_app()
+    screen = {}
+
+    async def scenario():
+        async with app.run_test(size=(80, 24)) as pilot:
+            await wait_for(pilot, lambda: app.model.meta is not None and shown_step(app) == 1400)
+            await pilot.press(tab)
+            await pilot.pause(0.6)
+            app.refresh_view()
+            await pilot.pause(0.6)
+            screen["lines"] = screen_lines(app.export_screenshot())
+            app.session.stop()
+
+    asyncio.run(scenario())
+    app.session.join(timeout=5)
+    text = "\n".join(screen["lines"])
+    titles = {"1": ["returns:", "loss: critic eq.2", "mean Q1, Q2", "episode 7, step 1,400"],
+              "2": ["priorities p", "P(rank) eq.12", "IS weights eq.13", "Rank-based replay", "slots 1-",
+                    "^=batch", "W=next write"]}[tab]
+    for title in titles:
+        assert title in text, f"{title!r} missing from\n{text}"
+    assert not re.search(COLLISION, text), text

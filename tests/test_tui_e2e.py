@@ -26,15 +26,15 @@ class Terminal:
     def __init__(self, tmp_path, command: str, size=(100, 30)) -> None:
         self.socket = f"dnper-{uuid.uuid4().hex[:8]}"
         self.status = tmp_path / f"status-{self.socket}"
-        self.out = tmp_path / f"out-{self.socket}"
-        wrapped = f"{command} 2> {self.out}.err; echo $? > {self.status}"
+        # (Textual draws on stderr: no redirection); the pane stays open so that its last words can be read
+        wrapped = f"{command}; echo $? > {self.status}; sleep 120"
         self.tmux("new-session", "-d", "-s", "t", "-x", str(size[0]), "-y", str(size[1]), wrapped)
 
     def tmux(self, *args):
         return subprocess.run(["tmux", "-L", self.socket, *args], capture_output=True, text=True, check=False)
 
     def screen(self) -> str:
-        return self.tmux("capture-pane", "-t", "t", "-p").stdout
+        return self.tmux("capture-pane", "-t", "t", "-p", "-J").stdout  # -J: wrapped lines joined
 
     def keys(self, *keys: str) -> None:
         self.tmux("send-keys", "-t", "t", *keys)
@@ -61,10 +61,6 @@ class Terminal:
                 return int(self.status.read_text())
             time.sleep(0.1)
         raise AssertionError(f"the app did not exit; the screen:\n{self.screen()}")
-
-    def stderr(self) -> str:
-        path = self.out.with_name(self.out.name + ".err")
-        return path.read_text() if path.exists() else ""
 
     def close(self) -> None:
         self.tmux("kill-server")

@@ -100,8 +100,9 @@ class Model:
         if isinstance(item, Started):
             self.meta = item
             self.returns = list(item.returns)
-            self.updates = list(item.updates)
-            self.evals = list(item.evals)
+            # a resumed run's history comes from its folder; events seen before Started stay otherwise
+            self.updates = list(item.updates) or self.updates
+            self.evals = list(item.evals) or self.evals
             self.best = max((r for _, r in self.returns), default=float("-inf"))
         elif isinstance(item, EnvStep):
             self.frame = item
@@ -595,9 +596,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if session.alive and not over:  # the app ended some other way (an exception): stop, keep the checkpoint
             session.stop()
             session.join(timeout=60)
-        if hasattr(session, "terminate"):
-            session.join(timeout=0.2)
-            session.terminate()  # its checkpoint is written (the app waited for Finished): skip its slow teardown
+        if hasattr(session, "terminate") and not session.join(timeout=5):
+            session.terminate()  # its checkpoint is written (the app waited for Finished)
     meta = app.model.meta
     folder = meta.run_dir if meta else (resume or run_dir)
     if folder and (Path(folder) / "checkpoint.pt").exists():

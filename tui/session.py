@@ -114,16 +114,22 @@ class Forwarder:
     out: Any
     _last: float = 0.0
     _last_frame: float = field(default=0.0)
+    _frame: EnvStep | None = None  # the newest step, if not forwarded yet
 
     def __call__(self, event: Event) -> None:
         now = time.perf_counter()
         if isinstance(event, EnvStep):
+            self._frame = event
             if now - self._last_frame >= FRAME_INTERVAL:
                 self._last_frame = now
                 self.out.put(event)
+                self._frame = None
             return
-        self.out.put(event)
         urgent = isinstance(event, (UpdateTrace, Paused, Finished))
+        if urgent and self._frame is not None:  # the agent as it is now, when training stops or steps
+            self.out.put(self._frame)
+            self._frame = None
+        self.out.put(event)
         due = isinstance(event, (UpdateLog, EpisodeEnd)) and now - self._last >= SNAPSHOT_INTERVAL
         if (urgent or due) and self.trainer_ref:
             self._last = now
@@ -300,6 +306,12 @@ def _child(config_dict: dict | None, run_dir: str | None, resume: str | None, pa
 
     threading.Thread(target=serve, daemon=True).start()
     _train(trainer, events, log_path)
+    # everything is on disk (the checkpoint came before Finished): hand over the last events and leave
+    # at once, without the interpreter's slow teardown (torch, threads), so that q ends the app quickly
+    events.close()
+    events.join_thread()
+    log.flush()
+    os._exit(0)
 
 
 class ProcessSession(_Session):
@@ -327,9 +339,10 @@ class ProcessSession(_Session):
         self.control = _RemoteControl(commands, paused)
 
     def terminate(self) -> None:
-        """End the child at once (only once its checkpoint is written: the UI waits for Finished)."""
+        """End the child now (it ends by itself right after Finished; this is for one that hangs)."""
         if self._worker.is_alive():
             self._worker.terminate()
+            self._worker.join(timeout=5)
 
 
 class _RemoteControl:

@@ -24,15 +24,27 @@ LEVELS = " ▁▂▃▄▅▆▇█"  # block heights encode a value without col
 
 
 def compact(x: float | None) -> str:
-    """A number in at most about 6 characters: ``-12.3``, ``0.0123``, ``-1.5k``, ``3.4e-05``."""
+    """A number in at most 5 characters: ``-13.5``, ``0.012``, ``-.012``, ``-1.5k``, ``2e-4``."""
     if x is None or x != x:
         return "-"
     a = abs(x)
-    if a >= 1e5 or 0 < a < 1e-3:
-        return f"{x:.1e}"
+    if a == 0:
+        return "0"
+    if a >= 1e6:
+        return f"{x:.0e}".replace("e+0", "e")
+    if a >= 1e4:
+        return f"{x / 1e3:.0f}k"
     if a >= 1e3:
         return f"{x / 1e3:.1f}k"
-    return f"{x:.3g}"
+    if a >= 100:
+        return f"{x:.0f}"
+    if a >= 10:
+        return f"{x:.1f}"
+    if a >= 1:
+        return f"{x:.2f}"
+    if a >= 0.01:
+        return f"{x:.3f}".replace("-0.", "-.")  # 0.659, -.099
+    return f"{x:.0e}".replace("e-0", "e-")
 
 
 def nice_ticks(lo: float, hi: float, n: int = 3) -> list[float]:
@@ -56,12 +68,13 @@ class Plot(PlotextPlot):
     def ticks(self, xs: Sequence[float], ys: Sequence[float], yside: str = "left") -> None:
         plt = self.plt
         if len(xs):
-            xt = nice_ticks(float(min(xs)), float(max(xs)), 3 if self.size.width < 50 else 4)
+            xt = nice_ticks(float(min(xs)), float(max(xs)), 4)
             plt.xticks(xt, [compact(t) for t in xt])
         if len(ys):
             finite = [y for y in ys if y == y]
             if finite:
-                yt = nice_ticks(float(min(finite)), float(max(finite)), 3 if self.size.height < 14 else 4)
+                yt = nice_ticks(float(min(finite)), float(max(finite)), 3)
+                yt = [yt[0], yt[-1]] if len(yt) > 2 else yt  # two labels: on a 4-row plot they never collide
                 plt.yticks(yt, [compact(t) for t in yt], yside=yside)
 
     def markers(self, *names: str) -> list[str]:
@@ -182,7 +195,9 @@ class RankPlot(Plot):
         drawn = np.asarray(ranks)
         plt.scatter(np.log10(drawn).tolist(), np.log10(p[drawn - 1]).tolist(), marker="x", label="batch")
         plt.xlabel("log10 rank")
-        self.ticks(np.log10(k).tolist(), np.log10(p[k - 1]).tolist())
+        self.ticks(np.log10(k).tolist(), [])
+        top, bottom = math.floor(np.log10(p[0]) * 2) / 2, math.ceil(np.log10(p[-1]) * 2) / 2
+        plt.yticks([bottom, top], [compact(bottom), compact(top)])  # two labels: they never collide
         self.refresh()
 
 
@@ -264,7 +279,7 @@ class BufferStrip(Static):
 
 #: the step table's columns: (trace key, header with the equation number)
 STEP_COLUMNS = [
-    ("indices", "slot"), ("ranks", "rank"), ("probabilities", "P(j)12"), ("weights", "W13"),
+    ("indices", "slot"), ("ranks", "rank"), ("probabilities", "P12"), ("weights", "W13"),
     ("reward", "r"), ("y1", "y1 8"), ("y2", "y2 9"), ("y", "y 11"), ("q1", "Q1"), ("q2", "Q2"),
     ("delta", "δ 10"), ("priority", "p 14"),
 ]
@@ -276,7 +291,13 @@ def cell(trace: dict, key: str, i: int) -> str:
         return "-"
     if key in ("indices", "ranks"):
         return str(int(column[i]))
+    if key == "probabilities":
+        return f"{float(column[i]):.1e}".replace("e-0", "e-")  # 4.2e-2
     return compact(float(column[i]))
+
+
+#: display width of each step column: slot and rank up to 5 digits, P(j) 6, other numbers 5 (+1 space)
+STEP_WIDTHS = {"indices": 6, "ranks": 6, "probabilities": 7}
 
 
 class StepTable(DataTable):
@@ -292,8 +313,8 @@ class StepTable(DataTable):
     def on_mount(self) -> None:
         self.cursor_type = "row"
         self.zebra_stripes = True
-        for _, header in STEP_COLUMNS:
-            self.add_column(header, key=header, width=max(len(header), 6) + 1)
+        for key, header in STEP_COLUMNS:
+            self.add_column(header, key=header, width=STEP_WIDTHS.get(key, 6))
 
     def show(self, trace: dict) -> None:
         if self._shown is trace:
