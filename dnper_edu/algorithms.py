@@ -237,6 +237,7 @@ class Agent:
             "indices": batch.indices.copy(),
             "ranks": None if batch.ranks is None else batch.ranks.copy(),
             "probabilities": None if batch.probabilities is None else batch.probabilities.copy(),
+            "uniforms": None if batch.uniforms is None else batch.uniforms.copy(),
             "weights": None if batch.weights is None else batch.weights.numpy().copy(),
             "reward": batch.reward.numpy().copy(),
             "terminated": batch.terminated.numpy().copy(),

@@ -64,6 +64,7 @@ class Batch(NamedTuple):
     weights: torch.Tensor | None = None  # (B,) W_j of eq. 13
     ranks: np.ndarray | None = None  # (B,) rank(j), 1 = highest priority
     probabilities: np.ndarray | None = None  # (B,) P(j) of eq. 12
+    uniforms: np.ndarray | None = None  # (B,) the draw u of each segment (rank-based replay)
 
 
 def rank_weights(n: int, alpha: float) -> np.ndarray:
@@ -134,7 +135,12 @@ def stratified_ranks(cumulative: np.ndarray, batch_size: int, rng: np.random.Gen
     Returns:
         0-based ranks (rank 1 is 0), one per segment, non-decreasing, shape ``(M,)``.
     """
-    u = stratified_uniforms(batch_size, rng)
+    return inverse_cdf(cumulative, stratified_uniforms(batch_size, rng))
+
+
+def inverse_cdf(cumulative: np.ndarray, u: np.ndarray) -> np.ndarray:
+    r"""The 0-based rank at each cumulative probability $u \in [0, 1)$: the first rank whose
+    cumulative weight exceeds $u \cdot \sum_k D_k^\alpha$."""
     rank_index = np.searchsorted(cumulative, u * cumulative[-1], side="right")
     return np.minimum(rank_index, cumulative.shape[0] - 1)
 
@@ -294,7 +300,7 @@ class SortedRankReplay(UniformReplay):
         self.last_weights: np.ndarray | None = None
         self.last_ranks: np.ndarray | None = None
         self.last_probabilities: np.ndarray | None = None
-        self._draw = stratified_ranks
+        self.last_uniforms: np.ndarray | None = None  # the u of each segment, for a viewer of the draw
 
     def add(
         self, obs: np.ndarray, action: np.ndarray, reward: float, next_obs: np.ndarray, terminated: bool
@@ -314,7 +320,9 @@ class SortedRankReplay(UniformReplay):
         if n == 0:
             raise ValueError("cannot sample from an empty replay buffer")
         cum = self._cum_d_alpha[:n]
-        rank_index = self._draw(cum, batch_size, self.rng)
+        u = stratified_uniforms(batch_size, self.rng)  # one per segment
+        rank_index = self._ranks_of(cum, u)  # = stratified_ranks(cum, batch_size, rng)
+        self.last_uniforms = u
         ranks = rank_index + 1
         probabilities = rank_probabilities(n, self.alpha, ranks, normaliser=cum[-1])  # eq. (12)
         weights = importance_weights(probabilities, n, beta)  # eq. (13)
@@ -325,7 +333,13 @@ class SortedRankReplay(UniformReplay):
             weights=torch.from_numpy(weights.astype(np.float32)),
             ranks=ranks,
             probabilities=probabilities,
+            uniforms=u,
         )
+
+    def set_alpha(self, alpha: float) -> None:
+        r"""A new $\alpha$ for the next batch (eq. 12's weights are recomputed)."""
+        self._cum_d_alpha = np.cumsum(rank_weights(self.capacity, float(alpha)))
+        self.alpha = float(alpha)
 
     def update_priorities(self, indices: np.ndarray, priorities: np.ndarray) -> None:
         r"""Write the new priorities (eq. 14 or $|\delta|$) of the sampled slots; a slot drawn
@@ -341,6 +355,9 @@ class SortedRankReplay(UniformReplay):
         self.priority[slots] = values
         self.max_priority = max(self.max_priority, float(values.max()))
         self._written(slots, old)
+
+    def _ranks_of(self, cumulative: np.ndarray, u: np.ndarray) -> np.ndarray:
+        return inverse_cdf(cumulative, u)
 
     # -- the order over ranks: what the fast sampler replaces ---------------------------------
     def sorted_slots(self) -> np.ndarray:
@@ -409,16 +426,16 @@ class RankBasedReplay(SortedRankReplay):
         self.inverse_cdf_min = 2**16  # from this capacity on, a full buffer draws through InverseCDF
         self._inverse_cdf: InverseCDF | None = None
 
-    def sample(self, batch_size: int, beta: float = 1.0) -> Batch:
-        if self.size == self.capacity and self.capacity >= self.inverse_cdf_min:
-            self._draw = self._draw_full
-        return super().sample(batch_size, beta)
+    def set_alpha(self, alpha: float) -> None:
+        super().set_alpha(alpha)
+        self._inverse_cdf = None
 
-    def _draw_full(self, cumulative: np.ndarray, batch_size: int, rng: np.random.Generator) -> np.ndarray:
-        """`stratified_ranks` of a full buffer, without a binary search over all $S$ ranks."""
+    def _ranks_of(self, cumulative: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """`inverse_cdf`; in a full buffer of at least ``inverse_cdf_min`` slots, through a table."""
+        if self.size != self.capacity or self.capacity < self.inverse_cdf_min:
+            return inverse_cdf(cumulative, u)
         if self._inverse_cdf is None:
             self._inverse_cdf = InverseCDF(cumulative)
-        u = stratified_uniforms(batch_size, rng)
         return np.minimum(self._inverse_cdf.count_at_most(u), cumulative.shape[0] - 1)
 
     def sorted_slots(self) -> np.ndarray:

@@ -1,0 +1,100 @@
+r"""Solutions of the chapters' exercises. Try first; then compare.
+
+Each ``solution_*`` is one way to write what the chapter's stub asks for; its check in
+`dnper_edu.course.exercises` says "correct" for it. ``THINK`` holds the expected outcome of the
+"think" exercises, with the numbers of full runs of the chapters (the site's rendered chapters show
+those runs). The capstone's solutions (Chapter 7) are in `dnper_edu.course.capstone`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+
+# -- Chapter 1 -----------------------------------------------------------------------------------
+def solution_soft_update(target_params: list[torch.Tensor], source_params: list[torch.Tensor], tau: float) -> None:
+    r"""Eq. (5)-(6): $\theta' \leftarrow \tau\theta + (1-\tau)\theta'$, in place."""
+    for target, source in zip(target_params, source_params, strict=True):
+        target.mul_(1.0 - tau).add_(tau * source)
+
+
+def solution_td_target(reward: torch.Tensor, q_next: torch.Tensor, terminated: torch.Tensor,
+                       gamma: float) -> torch.Tensor:
+    r"""Eq. (3), (8)-(9): $y_i = r + \gamma (1 - d) Q'_i$, shape ``(K, B)`` (broadcast over the critics)."""
+    return reward + gamma * (1.0 - terminated) * q_next
+
+
+def solution_ou_step(x: np.ndarray, theta: float, sigma: float, dt: float, mu: float,
+                     epsilon: np.ndarray) -> np.ndarray:
+    r"""One Ornstein-Uhlenbeck step: $x + \theta(\mu - x)\,dt + \sigma\sqrt{dt}\,\varepsilon$."""
+    return x + theta * (mu - x) * dt + sigma * np.sqrt(dt) * epsilon
+
+
+# -- Chapter 2 -----------------------------------------------------------------------------------
+def solution_clipped_target(y: torch.Tensor) -> torch.Tensor:
+    r"""Eq. (11): $y = \min(y_1, y_2)$ per sample, ``(K, B)`` to ``(B,)``."""
+    return y.min(dim=0).values
+
+
+def solution_actor_loss(q_pi: torch.Tensor) -> torch.Tensor:
+    r"""Eq. (4) with DNPER-DDPG's objective: $-\frac1M\sum_j \min(Q_1, Q_2)(s_j, \mu(s_j))$."""
+    return -q_pi.min(dim=0).values.mean()
+
+
+# -- Chapter 3 -----------------------------------------------------------------------------------
+def solution_rank_probabilities(n: int, alpha: float) -> np.ndarray:
+    r"""Eq. (12), Schaul's form: $P(k) = k^{-\alpha} / \sum_i i^{-\alpha}$ for ranks $k = 1..n$."""
+    d_alpha = np.arange(1, n + 1, dtype=np.float64) ** -alpha
+    return d_alpha / d_alpha.sum()
+
+
+def solution_importance_weights(probabilities: np.ndarray, n: int, beta: float) -> np.ndarray:
+    r"""Eq. (13), normalised: $(S P(j))^{-\beta} / \max_k (S P(k))^{-\beta}$."""
+    weights = (n * probabilities) ** -beta
+    return weights / weights.max()
+
+
+def solution_beta(step: int, total_steps: int, beta0: float) -> float:
+    r"""$\beta$ from $\beta_0$ to 1, linearly over ``total_steps``, then 1."""
+    return beta0 + min(1.0, step / total_steps) * (1.0 - beta0)
+
+
+# -- Chapter 4 -----------------------------------------------------------------------------------
+def solution_td_error(y: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
+    r"""Eq. (10): $|y_1 - Q_1| + |y_2 - Q_2|$, each critic against its *own* target."""
+    return (y - q).abs().sum(dim=0)
+
+
+def solution_priority(delta: torch.Tensor, reward: torch.Tensor, eps: float) -> torch.Tensor:
+    r"""Eq. (14): $p = \delta + r + \varepsilon$, with the raw reward."""
+    return delta + reward + eps
+
+
+#: the expected outcome of every "think" exercise, by chapter and number, with full-run numbers
+THINK: dict[str, str] = {
+    "1.4": (
+        "Compare at equal *stationary* spread: OU with theta 0.15 and dt 1 has stationary std "
+        "sigma / sqrt(2 theta - theta^2) = 1.91 sigma, so OU sigma 0.2 matches Gaussian sigma 0.38. On "
+        "Pendulum both solve (the full run of Chapter 1: DDPG with OU at about -130 after 10 000 steps, "
+        "Gaussian alike): the pendulum's own dynamics swing it, exploration matters little here."
+    ),
+    "2.3": (
+        "Raise gamma towards 1 and the overestimation of a single critic grows: the bias of max over noisy "
+        "estimates is compounded over an effective horizon 1 / (1 - gamma). The twin critics' minimum "
+        "keeps the bias small or slightly negative."
+    ),
+    "3.4": (
+        "With alpha = 0 eq. 12 is uniform over ranks (every P(j) = 1/S) and eq. 13's weights are all 1: "
+        "rank-based replay becomes uniform replay. With alpha = 1 the top 1% of 10 000 ranks take "
+        "about half of all draws."
+    ),
+    "4.3": (
+        "Multiply every reward by k and, once the critics have refit, every TD error is k times larger too, "
+        "so eq. 14's priorities scale by k and the ranks do not change; adding a constant to every reward "
+        "shifts every priority alike (and the TD errors not at all), so ranks stay the same again. What "
+        "decides how much the reward term matters is how spread out rewards are compared with the TD "
+        "errors: on MountainCar the +100 goal reward dwarfs every TD error, and goal transitions stay near "
+        "rank 1 long after they have been learnt."
+    ),
+}

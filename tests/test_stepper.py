@@ -1,0 +1,90 @@
+"""The notebook stepper, without a browser: its buttons, its table and its sliders."""
+
+import numpy as np
+import pytest
+
+from dnper_edu.config import Config
+from dnper_edu.course.stepper import COLUMNS, Stepper, table_html, trace_rows
+from dnper_edu.replay import rank_probabilities
+
+
+def tiny(**changes):
+    return Config(total_steps=100_000, learning_starts=100, batch_size=16, hidden_sizes=(16, 16), eval_every=0,
+                  checkpoint_every=0, **changes)
+
+
+@pytest.fixture
+def stepper():
+    s = Stepper(tiny())
+    yield s
+    s.close()
+
+
+def test_one_update_button_runs_exactly_one_update(stepper):
+    stepper.step_button.click()
+    assert stepper.trainer.agent.n_updates == 1 and stepper.trace["update"] == 1
+    stepper.step10_button.click()
+    assert stepper.trainer.agent.n_updates == 11 and stepper.trace["update"] == 11
+    assert stepper.control.state == "paused"
+    step = stepper.trainer.step
+    stepper.step_button.click()
+    assert stepper.trainer.step == step + 1  # one update is one environment step once learning runs
+
+
+def test_the_table_is_the_trace(stepper):
+    stepper.step(3)
+    trace = stepper.trace
+    rows = trace_rows(trace, stepper.written)
+    headers = [h for _, h in COLUMNS]
+    assert len(rows) == len(trace["indices"]) == 16
+    for i, row in enumerate(rows):
+        assert row[headers.index("slot")] == str(trace["indices"][i])
+        assert float(row[headers.index("y eq.11")]) == pytest.approx(trace["y"][i], rel=1e-4, abs=1e-4)
+        assert float(row[headers.index("p eq.14")]) == pytest.approx(trace["priority"][i], rel=1e-3, abs=1e-4)
+        assert float(row[headers.index("P(j) eq.12")]) == pytest.approx(trace["probabilities"][i], rel=1e-3)
+    html = stepper.table.value
+    assert html == table_html(trace, stepper.written, stepper.row.value) and str(trace["indices"][0]) in html
+    # the priority written back for a slot drawn once is its p; for a slot drawn twice, the mean of its copies
+    for slot in np.unique(trace["indices"]):
+        copies = trace["priority"][trace["indices"] == slot]
+        assert stepper.written[trace["indices"] == slot][0] == pytest.approx(copies.mean(), rel=1e-6)
+
+
+def test_sliders_change_the_next_update(stepper):
+    stepper.step(1)
+    stepper.alpha.value = 1.5
+    stepper.tau.value = 0.05
+    stepper.sigma.value = 0.5
+    stepper.beta0.value = 0.9
+    cfg = stepper.trainer.config
+    assert (cfg.alpha, cfg.tau, cfg.noise_sigma, cfg.beta0) == (1.5, pytest.approx(0.05), 0.5, 0.9)
+    assert stepper.trainer.agent.config.tau == pytest.approx(0.05) and stepper.trainer.noise.sigma == 0.5
+    stepper.step(1)
+    trace = stepper.trace
+    n = stepper.trainer.buffer.size
+    np.testing.assert_allclose(trace["probabilities"], rank_probabilities(n, 1.5)[trace["ranks"] - 1])
+    assert trace["beta"] > 0.9
+
+
+def test_the_sample_path_and_figure(stepper):
+    stepper.step(2)
+    stepper.row.value = 5
+    text = stepper.path.value
+    assert "u = " in text and f"rank {stepper.trace['ranks'][5]}" in text and "segment 5" in text
+    assert stepper.figure.value[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize("algo", ["ddpg", "per-ddpg", "td3"])
+def test_every_algorithm_steps_and_says_what_does_not_apply(algo):
+    s = Stepper(tiny(algo=algo))
+    try:
+        s.step(2)
+        rows = trace_rows(s.trace, s.written)
+        headers = [h for _, h in COLUMNS]
+        if algo in ("ddpg", "td3"):
+            assert rows[0][headers.index("rank")] == "-" and rows[0][headers.index("p eq.14")] == "-"
+            assert "uniform replay" in s.path.value
+        if algo in ("ddpg", "per-ddpg"):
+            assert rows[0][headers.index("y2 eq.9")] == "-" and rows[0][headers.index("Q2")] == "-"
+    finally:
+        s.close()
