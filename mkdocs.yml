@@ -79,7 +79,8 @@ nav:
       - 4. The DNPER priority: chapters/04_dnper_priority.ipynb
       - 5. DNPER-DDPG: chapters/05_dnper_ddpg.ipynb
       - 6. Beyond Pendulum: chapters/06_beyond_pendulum.ipynb
-      - 7. Reproducing the paper: chapters/07_reproduction.ipynb
+      - 7. DNPER-DDPG from scratch: chapters/07_capstone.ipynb
+      - 8. Reproducing the paper: chapters/08_reproduction.ipynb
   - Using it:
       - Command line and run folders: usage.md
       - The terminal app: tui.md

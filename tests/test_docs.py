@@ -112,7 +112,7 @@ def test_theory_and_api_pages_typeset_their_math(server, tmp_path, path, formula
 
 @needs_browser
 @pytest.mark.parametrize("chapter", ["01_ddpg", "02_twin_critics", "03_prioritized_replay", "04_dnper_priority",
-                                     "05_dnper_ddpg", "06_beyond_pendulum", "07_reproduction"])
+                                     "05_dnper_ddpg", "06_beyond_pendulum", "07_capstone", "08_reproduction"])
 def test_chapters_show_math_and_plots(server, tmp_path, chapter):
     page = parse(rendered(f"{server}/chapters/{chapter}/", tmp_path))
     assert_typeset(page, 1)

@@ -14,7 +14,7 @@ Across seeds (`summarize`): the mean with a 95% bootstrap confidence interval
 (`scipy.stats.trim_mean` with 25% cut at each end), as Agarwal et al. (2021) recommend for few runs.
 
 Claims (`verdict`): whether "DNPER-DDPG is better than a baseline" holds, does not hold, or cannot
-be told from the seeds at hand, by one rule that the Reproduction page and Chapter 7 both use.
+be told from the seeds at hand, by one rule that the Reproduction page and Chapter 8 both use.
 """
 
 from __future__ import annotations
