@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 # torch first and pinned: the CPU build from the local wheel directory (an unpinned torch pulls CUDA)
 TORCH ?= torch==2.13.0
 
-.PHONY: install dev tui test lint bench docs docs-serve notebooks clean
+.PHONY: install dev tui test lint bench docs docs-serve notebooks chapters clean
 
 install:
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -30,6 +30,10 @@ lint: dev
 
 bench: dev
 	$(BIN)/python benchmarks/run_all.py
+
+# every chapter executed in full mode, stored in docs/chapters/ for the site (about 40 minutes on 2 cores)
+chapters: dev
+	$(BIN)/python docs/build_chapters.py
 
 docs: dev
 	$(BIN)/mkdocs build --strict

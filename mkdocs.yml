@@ -1,19 +1,47 @@
 site_name: dnper-edu
 site_description: Learn DNPER-DDPG (DDPG with double-network prioritized experience replay) by rebuilding it
+site_url: https://dnper-edu.github.io/dnper-edu/
+repo_url: https://github.com/dnper-edu/dnper-edu
 repo_name: dnper-edu
+edit_uri: ""
 docs_dir: docs
 strict: true
 
 theme:
   name: material
+  custom_dir: docs/overrides
   font: false  # system fonts: nothing is loaded from Google Fonts
   features:
     - navigation.sections
     - navigation.top
+    - navigation.footer
     - content.code.copy
   palette:
-    - scheme: default
+    - media: "(prefers-color-scheme: light)"
+      scheme: default
       primary: indigo
+      toggle:
+        icon: material/weather-night
+        name: dark mode
+    - media: "(prefers-color-scheme: dark)"
+      scheme: slate
+      primary: indigo
+      toggle:
+        icon: material/weather-sunny
+        name: light mode
+
+# the run logs, the report's raw tables and JSON are files of the repository, not pages of the site
+exclude_docs: |
+  overrides/
+  build_chapters.py
+  hooks.py
+  results/**/*.csv
+  results/**/*.json
+  results/**/tables_*.md
+  results/reproduction/cells/
+  results/reproduction/rerun/
+not_in_nav: |
+  results/reproduction/report/report.md
 
 hooks:
   - docs/hooks.py
@@ -46,7 +74,7 @@ plugins:
   - search
   - mkdocs-jupyter:
       include: ["chapters/*.ipynb"]
-      execute: true
+      execute: false  # the executed copies in docs/chapters/ (make chapters) are rendered as they are
       allow_errors: false
       include_source: true
       custom_mathjax_url: "../../javascripts/no-cdn-mathjax.js"
@@ -62,6 +90,7 @@ plugins:
             members_order: source
             separate_signature: true
             show_signature_annotations: true
+            show_attribute_values: false  # ALGORITHMS is its docstring's table, not a dict of AlgoSpec(...)
             heading_level: 2
 
 nav:
@@ -81,12 +110,15 @@ nav:
       - 6. Beyond Pendulum: chapters/06_beyond_pendulum.ipynb
       - 7. DNPER-DDPG from scratch: chapters/07_capstone.ipynb
       - 8. Reproducing the paper: chapters/08_reproduction.ipynb
+  - Solutions: solutions.md
   - Using it:
       - Command line and run folders: usage.md
       - The terminal app: tui.md
-  - Notes on the paper: paper-notes.md
-  - Performance: performance.md
-  - Reproduction: reproduction.md
+  - The paper, measured:
+      - Notes on the paper: paper-notes.md
+      - Reproduction: reproduction.md
+      - Performance: performance.md
+  - References: references.md
   - API:
       - Overview: api/index.md
       - Equations: api/equations.md
@@ -94,3 +126,4 @@ nav:
       - Networks and noise: api/networks.md
       - Algorithms and training: api/training.md
       - Runs, metrics, reports: api/runs.md
+      - Course: api/course.md

@@ -43,13 +43,21 @@ class AlgoSpec:
     """The choices that make an algorithm out of the shared pieces."""
 
     name: str
-    n_critics: int  # 1 or 2
-    replay: str  # "uniform" or "rank"
-    priority: str | None  # None (uniform), "td" (|delta| + eps) or "dnper" (eq. 14)
-    actor_objective: str  # "q1" or "min"
-    policy_delay: int  # critic updates per actor (and target) update
-    target_noise: bool  # target-policy noise N_t of eq. 7-9
-    independent_target_noise: bool  # a separate draw per critic (eq. 8-9) or one shared (TD3)
+    """The algorithm's name: ddpg, per-ddpg, td3 or dnper."""
+    n_critics: int
+    r"""$K$, the number of critics: 1 (DDPG, PER-DDPG) or 2 (TD3, DNPER-DDPG)."""
+    replay: str
+    """``"uniform"`` or ``"rank"`` (rank-based prioritized replay, eq. 12-13)."""
+    priority: str | None
+    r"""``None`` (uniform replay), ``"td"`` ($|\delta| + \varepsilon$) or ``"dnper"`` (eq. 14)."""
+    actor_objective: str
+    r"""What the actor maximises (eq. 4): ``"q1"`` or ``"min"`` ($\min(Q_1, Q_2)$)."""
+    policy_delay: int
+    """Critic updates per actor (and target) update: 1, or 2 for TD3."""
+    target_noise: bool
+    r"""Whether the target actions carry the clipped noise $N_t$ of eq. 8-9 (target-policy smoothing)."""
+    independent_target_noise: bool
+    """One draw per critic (DNPER-DDPG, eq. 8-9) or one shared by both (TD3)."""
 
 
 ALGORITHMS: dict[str, AlgoSpec] = {
@@ -58,6 +66,15 @@ ALGORITHMS: dict[str, AlgoSpec] = {
     "td3": AlgoSpec("td3", 2, "uniform", None, "q1", 2, True, False),
     "dnper": AlgoSpec("dnper", 2, "rank", "dnper", "min", 1, True, True),
 }
+r"""The four algorithms, name -> `AlgoSpec`:
+
+| name | critics | replay | priority | actor maximises | policy delay | target noise |
+|---|---|---|---|---|---|---|
+| ddpg | 1 | uniform | - | $Q$ | 1 | none |
+| per-ddpg | 1 | rank-based | $\lvert\delta\rvert + \varepsilon$ | $Q$ | 1 | none |
+| td3 | 2 | uniform | - | $Q_1$ | 2 | clipped, shared |
+| dnper | 2 | rank-based | eq. 14 | $\min(Q_1, Q_2)$ | 1 | clipped, one per critic |
+"""
 
 
 def resolve_spec(config: Config) -> AlgoSpec:

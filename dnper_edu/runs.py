@@ -1,16 +1,16 @@
 r"""A run's folder: its config, its logs, its checkpoint.
 
-::
-
-    runs/NAME/
-      config.json      every setting of the run (dnper_edu.config.Config)
-      episodes.csv     episode, step, return, length, wall_time          one row per training episode
-      updates.csv      step, update, critic_loss, actor_loss, q1_mean,   one row every log_every updates
-                       q2_mean, q_gap, priority_min, priority_mean,
-                       priority_max, beta
-      eval.csv         step, episode, mean_return, std_return            one row per evaluation
-      checkpoint.pt    the latest checkpoint (networks, optimisers, buffer, noise, RNGs, counters)
-      .lock            held (an OS file lock) by the one process training the run; names its PID
+```text
+runs/NAME/
+  config.json      every setting of the run (dnper_edu.config.Config)
+  episodes.csv     episode, step, return, length, wall_time          one row per training episode
+  updates.csv      step, update, critic_loss, actor_loss, q1_mean,   one row every log_every updates
+                   q2_mean, q_gap, priority_min, priority_mean,
+                   priority_max, beta
+  eval.csv         step, episode, mean_return, std_return            one row per evaluation
+  checkpoint.pt    the latest checkpoint (networks, optimisers, buffer, noise, RNGs, counters)
+  .lock            held (an OS file lock) by the one process training the run; names its PID
+```
 
 The CSV files are append-only and flushed after every row. A checkpoint records how many rows each
 file had, so resuming drops the rows written after it and no step appears twice. Checkpoints are

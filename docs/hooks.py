@@ -1,9 +1,8 @@
-"""mkdocs hooks: bundle KaTeX from the npm registry at build time (no CDN at view time), and build
-the chapters in quick mode."""
+"""mkdocs hooks: bundle KaTeX from the npm registry at build time (no CDN at view time). The chapters
+are not executed here: the site renders the executed copies in docs/chapters/ (``make chapters``)."""
 
 from __future__ import annotations
 
-import os
 import re
 import shutil
 import subprocess
@@ -12,12 +11,6 @@ from pathlib import Path
 KATEX_VERSION = "0.16.22"
 ROOT = Path(__file__).resolve().parents[1]
 ASSETS = ROOT / "docs" / "assets" / "katex"
-
-
-def on_startup(command: str, dirty: bool) -> None:
-    # the chapters are executed at build time in quick mode: every cell runs, on small budgets
-    os.environ.setdefault("DNPER_EDU_QUICK", "1")
-    os.environ.pop("MPLBACKEND", None)  # the kernels' inline backend shows the plots
 
 
 def on_pre_build(config) -> None:
@@ -47,3 +40,17 @@ def on_post_page(output: str, page, config) -> str:
     """The chapters' pages carry nbconvert's Mermaid loader, which would import from a CDN if a
     notebook had a diagram; none has, and the site must not reference a CDN: drop it."""
     return _MERMAID_LOADER.sub("", output)
+
+
+def on_page_markdown(markdown: str, page, config, files) -> str:
+    """The Solutions page lists the expected outcome of every "think" exercise, from the one place
+    they are written (`dnper_edu.course.solutions.THINK`)."""
+    if "<!-- THINK -->" not in markdown:
+        return markdown
+    from dnper_edu.course.solutions import THINK
+
+    def key(k: str) -> tuple[int, ...]:
+        return tuple(int(x) for x in k.split("."))
+
+    items = "\n".join(f"- **Exercise {k}.** {THINK[k]}" for k in sorted(THINK, key=key))
+    return markdown.replace("<!-- THINK -->", items)

@@ -162,7 +162,7 @@ def test_the_solution_update_passes():
 def test_a_wrong_update_fails_where_it_goes_wrong(flag, first, capsys):
     assert cap.check_update(variant(**{flag: True})) is False
     out = capsys.readouterr().out
-    assert f"not yet: one update" in out and first in out, out
+    assert "not yet: one update" in out and first in out, out
 
 
 def test_training_from_scratch_runs():

@@ -1,5 +1,6 @@
-"""The site: builds strictly (chapters executed in quick mode), and renders its math offline in a
-real browser (headless Chromium against a localhost server; nothing is fetched from a CDN)."""
+"""The site: builds strictly from the chapters' executed copies (make chapters; a test says when one
+is stale), and renders its math offline in a real browser (headless Chromium against a localhost
+server; nothing is fetched from a CDN)."""
 
 import functools
 import http.server
@@ -24,8 +25,7 @@ needs_browser = pytest.mark.skipif(CHROMIUM is None, reason="needs chromium (.ci
 @pytest.fixture(scope="module")
 def site(tmp_path_factory):
     out = tmp_path_factory.mktemp("site")
-    env = {k: v for k, v in os.environ.items() if k != "MPLBACKEND"}  # the kernels' inline backend draws
-    env["DNPER_EDU_QUICK"] = "1"
+    env = dict(os.environ)
     result = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-d", str(out)], cwd=ROOT,
                             env=env, capture_output=True, text=True, timeout=900)
     assert result.returncode == 0, result.stderr[-3000:]
@@ -125,3 +125,67 @@ def test_no_page_loads_anything_from_another_host(site):
         remote = re.findall(r'<(?:script|link|img)[^>]+(?:src|href)="(https?://[^"]+)"', text)
         remote += re.findall(r'import\("(https?://[^"]+)"\)', text)
         assert not remote, f"{html.relative_to(site)} loads {remote[:2]}"
+
+
+def stale_reason(notebook: Path, executed: Path, fingerprint: str) -> str | None:
+    """Why the site's executed copy of a chapter does not show what the chapter computes now (or None)."""
+    import hashlib
+
+    import nbformat
+
+    if not executed.exists():
+        return f"{executed.name} has no executed copy"
+    meta = nbformat.read(executed, as_version=4).metadata.get("dnper_edu", {})
+    if meta.get("mode") != "full":
+        return f"{executed.name} was executed in {meta.get('mode')} mode"
+    if meta.get("source_sha256") != hashlib.sha256(notebook.read_bytes()).hexdigest():
+        return f"{notebook.name} changed since its copy was executed"
+    if meta.get("library_fingerprint") != fingerprint:
+        return f"the library's code changed since {executed.name} was executed"
+    return None
+
+
+def test_the_site_shows_full_runs_of_the_current_chapters():
+    from dnper_edu.course.chapters import library_fingerprint
+
+    fingerprint = library_fingerprint()
+    reasons = [stale_reason(nb, ROOT / "docs" / "chapters" / nb.name, fingerprint)
+               for nb in sorted((ROOT / "notebooks").glob("*.ipynb"))]
+    reasons = [r for r in reasons if r]
+    assert not reasons, "run `make chapters`: " + "; ".join(reasons)
+
+
+def test_the_staleness_check_catches_a_changed_chapter_or_library(tmp_path):
+    import hashlib
+
+    import nbformat
+
+    notebook = tmp_path / "01_x.ipynb"
+    nbformat.write(nbformat.v4.new_notebook(), notebook)
+    executed = tmp_path / "out.ipynb"
+    nb = nbformat.v4.new_notebook()
+    nb.metadata["dnper_edu"] = {"mode": "full", "library_fingerprint": "abc",
+                                "source_sha256": hashlib.sha256(notebook.read_bytes()).hexdigest()}
+    nbformat.write(nb, executed)
+    assert stale_reason(notebook, executed, "abc") is None
+    assert "library" in stale_reason(notebook, executed, "other")
+    notebook.write_text(notebook.read_text() + " ")
+    assert "changed" in stale_reason(notebook, executed, "abc")
+    assert "no executed copy" in stale_reason(notebook, tmp_path / "missing.ipynb", "abc")
+
+
+def test_the_fingerprint_ignores_docstrings_but_not_code(tmp_path, monkeypatch):
+    import shutil
+
+    from dnper_edu.course import chapters
+
+    copy = tmp_path / "dnper_edu"
+    shutil.copytree(ROOT / "dnper_edu", copy, ignore=shutil.ignore_patterns("__pycache__"))
+    fake = copy / "course" / "chapters.py"
+    monkeypatch.setattr(chapters, "__file__", str(fake))
+    before = chapters.library_fingerprint()
+    noise = copy / "noise.py"
+    noise.write_text(noise.read_text().replace("Exploration noise", "Exploration noise (reworded)", 1))
+    assert chapters.library_fingerprint() == before
+    noise.write_text(noise.read_text().replace("return self.x.copy()", "return self.x.copy() * 1.0", 1))
+    assert chapters.library_fingerprint() != before

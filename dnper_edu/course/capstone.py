@@ -40,11 +40,9 @@ import torch
 
 from ..algorithms import ALGORITHMS, Agent
 from ..config import Config
-from ..losses import actor_loss, critic_loss
-from ..priority import dnper_priority
 from ..replay import SortedRankReplay
 from ..seeding import numpy_generator
-from ..targets import clipped_target, soft_update, target_actions, td_error, td_target
+from ..targets import clipped_target, target_actions, td_target
 
 
 def _first_difference(pairs: list[tuple[str, Any, Any]], atol: float = 1e-5) -> str | None:
@@ -375,6 +373,5 @@ def solution_update(nets: Nets, batch: Any, config: Config, generator: torch.Gen
 
 __all__ = [
     "Nets", "SolutionRankReplay", "check_replay", "check_targets", "check_update", "nets_of", "solution_targets",
-    "solution_update", "train_from_scratch", "actor_loss", "critic_loss", "dnper_priority", "soft_update",
-    "td_error",
+    "solution_update", "train_from_scratch",
 ]

@@ -45,3 +45,25 @@ def pendulum_true_q(agent: Agent, obs: np.ndarray, actions: np.ndarray, gamma: f
             action = agent.act(next_obs)
         values[i] = total
     return values
+
+
+def library_fingerprint() -> str:
+    """A hash of the library's code (docstrings and comments left out): the chapters' executed copies
+    record it, and a test says when a change of the code has made them stale."""
+    import ast
+    import hashlib
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    digest = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            body = getattr(node, "body", None)
+            if isinstance(body, list) and body and isinstance(body[0], ast.Expr) \
+                    and isinstance(getattr(body[0], "value", None), ast.Constant) \
+                    and isinstance(body[0].value.value, str):
+                node.body = body[1:] or [ast.Pass()]
+        digest.update(str(path.relative_to(root)).encode())
+        digest.update(ast.dump(tree).encode())
+    return digest.hexdigest()

@@ -1,11 +1,11 @@
 r"""``dnper-edu compare``: a grid of algorithms x environments x seeds, each cell a run folder.
 
-::
-
-    GRID_DIR/
-      grid.json                          the command's settings (budgets, algorithms, seeds)
-      ENV/VARIANT/seedS/                 an ordinary run folder (config.json, *.csv, checkpoint.pt)
-      ENV/VARIANT/seedS/summary.json     written when the cell is finished: its metrics
+```text
+GRID_DIR/
+  grid.json                          the command's settings (budgets, algorithms, seeds)
+  ENV/VARIANT/seedS/                 an ordinary run folder (config.json, *.csv, checkpoint.pt)
+  ENV/VARIANT/seedS/summary.json     written when the cell is finished: its metrics
+```
 
 A cell with a ``summary.json`` is finished and skipped; a cell with a checkpoint is resumed from
 it; a cell with neither is started afresh. Cells run in parallel on a local process pool (one
