@@ -1,12 +1,15 @@
-r"""Helpers the chapters share: quick mode, and Chapter 2's measurement of overestimation.
+r"""Helpers the chapters share: quick mode, Chapter 2's measurement of overestimation, the agent on
+screen, and the fingerprint of the library code that the site's executed chapters record.
 
-Quick mode (``DNPER_EDU_QUICK=1``, set by the test suite and the docs build) keeps every cell of a
-chapter but shrinks its budgets: `budget` returns the quick value then.
+Quick mode (``DNPER_EDU_QUICK=1``, set by the test suite) keeps every cell of a chapter but shrinks
+its budgets: `budget` returns the quick value then. `episode_frames` and `animation_html` turn an
+episode into an animation embedded in the notebook (it plays offline, also on the docs site).
 """
 
 from __future__ import annotations
 
 import os
+from typing import Any
 
 import numpy as np
 
@@ -67,3 +70,42 @@ def library_fingerprint() -> str:
         digest.update(str(path.relative_to(root)).encode())
         digest.update(ast.dump(tree).encode())
     return digest.hexdigest()
+
+
+def episode_frames(env_id: str, policy: Any, steps: int, every: int = 2, seed: int = 0,
+                   scale: int = 2) -> tuple[list[np.ndarray], float]:
+    """Rendered frames of one episode of ``policy(obs) -> action`` (every ``every``-th step, each
+    ``scale`` times smaller) and the return over those steps. Rendering needs no screen."""
+    import os
+
+    import gymnasium as gym
+
+    os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # rgb_array needs no display (and SDL says so otherwise)
+    env = gym.make(env_id, render_mode="rgb_array")
+    obs, _ = env.reset(seed=seed)
+    frames, total = [], 0.0
+    for t in range(steps):
+        if t % every == 0:
+            frames.append(env.render()[::scale, ::scale])
+        obs, reward, terminated, truncated, _ = env.step(policy(obs))
+        total += float(reward)
+        if terminated or truncated:
+            break
+    env.close()
+    return frames, total
+
+
+def animation_html(frames: list[np.ndarray], title: str = "", fps: int = 12, size: float = 2.6) -> Any:
+    """The frames as an animation to play in the notebook (JavaScript, works offline)."""
+    import matplotlib.pyplot as plt
+    from IPython.display import HTML
+    from matplotlib import animation
+
+    fig, ax = plt.subplots(figsize=(size, size), dpi=60)
+    ax.axis("off")
+    ax.set_title(title, fontsize=9)
+    image = ax.imshow(frames[0])
+    anim = animation.FuncAnimation(fig, lambda i: image.set_data(frames[i]), frames=len(frames),
+                                   interval=1000 / fps)
+    plt.close(fig)  # the animation only, not a static copy of its first frame
+    return HTML(anim.to_jshtml())

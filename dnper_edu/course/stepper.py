@@ -246,10 +246,7 @@ class Stepper:
     def figure_png(self, trace: dict[str, Any], row: int) -> bytes:
         """The buffer's priorities by rank (the batch's draws marked) and eq. 12's cumulative
         distribution with the selected sample's u, as PNG bytes."""
-        import matplotlib
-
-        matplotlib.use("Agg", force=False)
-        from matplotlib.figure import Figure
+        from matplotlib.figure import Figure  # no pyplot: the notebook's own backend stays as it is
 
         buffer = self.trainer.buffer
         fig = Figure(figsize=(10, 3.2), dpi=90)
