@@ -35,11 +35,12 @@ bench: dev
 chapters: dev
 	$(BIN)/python docs/build_chapters.py
 
+# (NO_MKDOCS_2_WARNING: Material's end-of-life notice; we stay on MkDocs on purpose, see docs/usage.md)
 docs: dev
-	$(BIN)/mkdocs build --strict
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
 
 docs-serve: dev
-	$(BIN)/mkdocs serve
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs serve
 
 # JupyterLab refuses to run as root unless told; containers often are root
 ROOT_FLAG := $(if $(filter 0,$(shell id -u)),--allow-root,)

@@ -189,3 +189,50 @@ def test_the_fingerprint_ignores_docstrings_but_not_code(tmp_path, monkeypatch):
     assert chapters.library_fingerprint() == before
     noise.write_text(noise.read_text().replace("return self.x.copy()", "return self.x.copy() * 1.0", 1))
     assert chapters.library_fingerprint() != before
+
+
+def measured(server: str, site: Path, page: str, script: str, tmp_path, width: int = 1280) -> str:
+    """Load ``page`` in a same-origin frame at ``width`` pixels, run ``script`` on it (a JS expression
+    over ``doc``, the page's document), and return what it evaluated to (as text)."""
+    probe = site / f"_probe_{abs(hash((page, script))) % 10**8}.html"
+    probe.write_text(
+        "<html><body><iframe id='f' style='width:%dpx;height:900px;border:0' src='%s'></iframe><pre id='out'>"
+        "pending</pre><script>document.getElementById('f').onload = () => { const doc = "
+        "document.getElementById('f').contentDocument; setTimeout(() => { document.getElementById('out')"
+        ".textContent = String(%s); }, 500); };</script></body></html>" % (width, page, script))
+    result = subprocess.run(
+        [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync",
+         f"--user-data-dir={tmp_path / 'chromium-probe'}", f"--window-size={width + 40},1000",
+         "--virtual-time-budget=20000", "--dump-dom", f"{server}/{probe.name}"],
+        capture_output=True, text=True, timeout=120)
+    match = re.search(r'<pre id="out">(.*?)</pre>', result.stdout, re.S)
+    return match.group(1) if match else "no result"
+
+
+OVERFLOWING_TABLES = ("[...doc.querySelectorAll('.md-typeset table')].filter(t => t.scrollWidth > "
+                      "t.closest('.md-typeset__scrollwrap, .md-content__inner').clientWidth + 1).length")
+
+
+@needs_browser
+def test_no_table_of_the_reproduction_page_overflows_at_1280_pixels(server, site, tmp_path):
+    assert measured(server, site, "/reproduction/", "doc.querySelectorAll('.md-typeset table').length",
+                    tmp_path) not in ("0", "no result")  # the page has tables, and the probe works
+    assert measured(server, site, "/reproduction/", OVERFLOWING_TABLES, tmp_path) == "0"
+
+
+@needs_browser
+def test_the_overflow_probe_sees_an_overflowing_table(server, site, tmp_path):
+    wide = site / "_wide" / "index.html"
+    wide.parent.mkdir(exist_ok=True)
+    html = (site / "reproduction" / "index.html").read_text()
+    wide.write_text(html.replace("<table>", "<table style='width:4000px'>", 1))
+    assert int(measured(server, site, "/_wide/", OVERFLOWING_TABLES, tmp_path)) >= 1
+
+
+@needs_browser
+def test_the_theme_toggle_and_the_page_footer_exist(server, site, tmp_path):
+    found = measured(server, site, "/theory/ddpg/", "[!!doc.querySelector('[data-md-component=palette]'), "
+                     "!!doc.querySelector('.md-footer__link--next'), !!doc.querySelector('.md-footer__link--prev')]",
+                     tmp_path)
+    assert found == "true,true,true"
