@@ -117,6 +117,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("report", help="tables like the paper's IV-IX and a Figure 6 per environment")
     p.add_argument("grid_dir", type=Path)
+    p.add_argument("--previous", type=Path, default=None,
+                   help="previous.json of an earlier reproduction: adds a table of what changed")
     p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help=argparse.SUPPRESS)
     return parser
 
@@ -287,7 +289,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
 def cmd_report(args: argparse.Namespace) -> int:
     from .study.report import write_report
 
-    path = write_report(args.grid_dir)
+    if args.previous is not None and not args.previous.exists():
+        raise ConfigError(f"--previous {args.previous} does not exist")
+    path = write_report(args.grid_dir, args.previous)
     print(f"wrote {path} (and figures and results.json beside it)")
     return 0
 

@@ -156,3 +156,44 @@ def verdict(
     if sign * (b["mean"] - a["mean"]) >= 0 and missing_b <= missing_a:
         return DOES_NOT_HOLD
     return CANNOT_TELL
+
+
+def seeds_needed(
+    ours: Sequence[float | None],
+    theirs: Sequence[float | None],
+    higher_is_better: bool,
+    censor: Sequence[float] | None = None,
+    power: float = 0.8,
+    candidates: Sequence[int] = (5, 6, 8, 10, 12, 15, 20, 25, 30, 40, 50, 75, 100),
+    trials: int = 500,
+    seed: int = 0,
+) -> int | None:
+    r"""How many seeds per algorithm would tell the measured difference apart: a bootstrap power estimate.
+
+    Treat the per-seed values at hand as the population (runs that never reached a threshold at their
+    budget, as in `verdict`). For each candidate number of seeds $n$, draw $n$ values with replacement
+    for each side, ``trials`` times, and count how often their 95% intervals of the mean (normal
+    approximation, $\bar x \pm 1.96\, s / \sqrt{n}$) separate in the direction of the measured
+    difference. Returns the smallest $n$ separated in at least ``power`` of the trials, or ``None`` if
+    even the largest candidate is not (or the two means are equal). An estimate, stated as such: it
+    assumes the seeds at hand represent all seeds.
+    """
+    ours, theirs = list(ours), list(theirs)
+    filled = ours + theirs
+    if censor is not None:
+        filled = [c if v is None else v for v, c in zip(filled, list(censor), strict=True)]
+    a = np.array([v for v in filled[: len(ours)] if v is not None], dtype=np.float64)
+    b = np.array([v for v in filled[len(ours):] if v is not None], dtype=np.float64)
+    if a.size < 2 or b.size < 2 or a.mean() == b.mean():
+        return None
+    direction = 1.0 if a.mean() > b.mean() else -1.0
+    rng = np.random.default_rng(seed)
+    for n in candidates:
+        xa = rng.choice(a, size=(trials, n))
+        xb = rng.choice(b, size=(trials, n))
+        ha = 1.96 * xa.std(axis=1, ddof=1) / math.sqrt(n)
+        hb = 1.96 * xb.std(axis=1, ddof=1) / math.sqrt(n)
+        gap = direction * (xa.mean(axis=1) - xb.mean(axis=1)) - ha - hb
+        if (gap > 0).mean() >= power:
+            return int(n)
+    return None

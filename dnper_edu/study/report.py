@@ -20,9 +20,10 @@ from typing import Any
 
 import numpy as np
 
+from ..envs import SOLVED_THRESHOLDS
 from ..errors import CheckpointError
 from ..runs import read_run
-from .metrics import CONVERGENCE_TOLERANCE, CONVERGENCE_WINDOW, summarize, verdict
+from .metrics import CANNOT_TELL, CONVERGENCE_TOLERANCE, CONVERGENCE_WINDOW, seeds_needed, summarize, verdict
 from .paper import ERRATA, PAPER, TABLE_NUMBERS, decrease_rate, value_added
 
 BASELINES = ["ddpg", "per-ddpg", "td3", "ppo"]
@@ -47,9 +48,19 @@ def collect(grid_dir: str | Path) -> dict[str, dict[str, list[dict[str, Any]]]]:
 
 
 def _num(x: Any, digits: int = 0) -> str:
+    """One number format everywhere: fixed digits, ``-`` for missing, and no ``-0.0``."""
     if x is None or (isinstance(x, float) and math.isnan(x)):
         return "-"
-    return f"{x:.{digits}f}"
+    text = f"{x:.{digits}f}"
+    return text[1:] if text.startswith("-") and float(text) == 0 else text
+
+
+def _ci(summary: dict[str, Any], digits: int = 0) -> str:
+    """``mean [low, high]`` on one line (the docs keep ``.ci`` from wrapping); ``-`` if none."""
+    if summary["mean"] is None or math.isnan(summary["mean"]):
+        return "-"
+    return (f'<span class="ci">{_num(summary["mean"], digits)} [{_num(summary["ci_low"], digits)}, '
+            f'{_num(summary["ci_high"], digits)}]</span>')
 
 
 def _avg(values: list[Any]) -> float | None:
@@ -69,50 +80,60 @@ def _per_seed(runs: list[dict], key: str, digits: int = 0) -> str:
 
 
 def paper_table(env_id: str, kind: str, variants: dict[str, list[dict]]) -> tuple[str, list[dict]]:
-    """One of Tables IV-IX: ``kind`` is ``"convergence"`` (episodes) or ``"reward"``."""
+    """One of Tables IV-IX: ``kind`` is ``"convergence"`` (episodes) or ``"reward"``. One row per
+    algorithm, ours beside the paper's; a baseline's row also compares DNPER-DDPG with it."""
     key = "convergence_episode" if kind == "convergence" else "final_return"
     number = TABLE_NUMBERS[(env_id, kind)]
     what = "Convergence time (episodes)" if kind == "convergence" else "Cumulative reward (final evaluation)"
     compare = "decrease rate %" if kind == "convergence" else "value added"
-    header = ["", "per seed (ours)", "average (ours)", f"{compare} (ours)", "paper: average", f"paper: {compare}"]
+    header = ["algorithm", "per seed (ours)", "mean (ours)", "paper: mean", f"DNPER-DDPG vs it: {compare}, ours",
+              "paper"]
     lines = [f"**Table {number}: {what}, {env_id}**", "", "| " + " | ".join(header) + " |",
              "|" + "---|" * len(header)]
     dnper = variants.get("dnper", [])
-    rows = []
+    digits = 1 if kind == "reward" else 0
+    fn = decrease_rate if kind == "convergence" else value_added
+    rows, paper_dnper, body, errata = [], [], [], []
+    ours_d = _avg([r[key] for r in dnper])
     for base in BASELINES:
         if base not in variants or not dnper:
             continue
-        ours_b, ours_d = _avg([r[key] for r in variants[base]]), _avg([r[key] for r in dnper])
+        ours_b = _avg([r[key] for r in variants[base]])
         paper = PAPER.get(env_id, {}).get(kind, {}).get(base)
-        fn = decrease_rate if kind == "convergence" else value_added
         missing = ours_b is None or ours_d is None or (kind == "convergence" and ours_b == 0)
         ours_cmp = None if missing else fn(ours_b, ours_d)
         p_base = p_dnper = p_cmp = None
         if paper:
             p_base, p_dnper, p_cmp = float(np.mean(paper[0])), float(np.mean(paper[1])), paper[2]
-        digits = 1 if kind == "reward" else 0
-        lines.append(f"| {base} | {_per_seed(variants[base], key, digits)} | {_num(ours_b, digits)} | | "
-                     f"{_num(p_base, digits)} | |")
-        lines.append(f"| dnper | {_per_seed(dnper, key, digits)} | {_num(ours_d, digits)} | "
-                     f"{_num(ours_cmp, 1)} | {_num(p_dnper, digits)} | {_num(p_cmp, 1)} |")
+            paper_dnper.append(_num(p_dnper, digits))
+        body.append(f"| {base} | {_per_seed(variants[base], key, digits)} | {_num(ours_b, digits)} | "
+                    f"{_num(p_base, digits)} | {_num(ours_cmp, 1)} | {_num(p_cmp, 1)} |")
         rows.append({"baseline": base, "ours_baseline": ours_b, "ours_dnper": ours_d, compare: ours_cmp,
                      "paper_baseline": p_base, "paper_dnper": p_dnper, f"paper_{compare}": p_cmp})
         erratum = ERRATA.get((env_id, kind, base))
         if erratum:
-            lines.append(f"| | *erratum: {erratum}* | | | | |")
+            errata.append(f"Erratum ({base}): {erratum}")
+    if dnper:
+        per_comparison = " / ".join(paper_dnper) if paper_dnper else "-"
+        lines.append(f"| **dnper** | {_per_seed(dnper, key, digits)} | {_num(ours_d, digits)} | "
+                     f"{per_comparison} | | |")
+    lines += body
     lines.append("")
+    if paper_dnper:
+        lines.append("The paper ran DNPER-DDPG separately for each comparison: its row gives those averages "
+                     "in the order of the rows below it; we use the same five runs for every comparison.")
+    lines += [*errata, ""]
     lines.append("n.r.: never converged by the definition above within the budget. †: the curve became stable "
                  "without its evaluation ever reaching the solved threshold (a stable failure, such as PPO "
-                 "before it learns, or a car that pushes without arriving); such times count in the averages, as "
-                 "the paper's definition would count them, so read those comparisons with care. The paper "
-                 "averages its own DNPER-DDPG runs per comparison; we reuse the same runs." if kind ==
+                 "before it learns, or a car that pushes without arriving); such times count in the means, as "
+                 "the paper's definition would count them, so read those comparisons with care." if kind ==
                  "convergence" else "Final deterministic evaluation, 10 episodes without exploration noise.")
     return "\n".join(lines) + "\n", rows
 
 
 def stats_table(env_id: str, variants: dict[str, list[dict]], order: list[str]) -> tuple[str, dict]:
-    header = ["algorithm", "seeds", "final return: mean [95% CI]", "IQM", "solved (reached threshold)",
-              "step to threshold: mean [95% CI]", "convergence episode: mean [95% CI]"]
+    header = ["algorithm", "seeds", "final return [95% CI]", "IQM", "solved", "first step at threshold [95% CI]",
+              "convergence episode [95% CI]"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     out = {}
     for variant in order:
@@ -123,12 +144,8 @@ def stats_table(env_id: str, variants: dict[str, list[dict]], order: list[str]) 
         thr = summarize([r["threshold_step"] for r in runs])
         conv = summarize([r["convergence_episode"] for r in runs])
         out[variant] = {"final_return": final, "threshold_step": thr, "convergence_episode": conv}
-        final_ci = f"{_num(final['mean'], 1)} [{_num(final['ci_low'], 1)}, {_num(final['ci_high'], 1)}]"
-        lines.append(
-            f"| {variant} | {len(runs)} | {final_ci} "
-            f"| {_num(final['iqm'], 1)} | {thr['n']}/{len(runs)} | "
-            f"{_num(thr['mean'])} [{_num(thr['ci_low'])}, {_num(thr['ci_high'])}] | "
-            f"{_num(conv['mean'])} [{_num(conv['ci_low'])}, {_num(conv['ci_high'])}] |")
+        lines.append(f"| {variant} | {len(runs)} | {_ci(final, 1)} | {_num(final['iqm'], 1)} | {thr['n']}/{len(runs)} "
+                     f"| {_ci(thr)} | {_ci(conv)} |")
     return "\n".join(lines) + "\n", out
 
 
@@ -149,17 +166,26 @@ def verdict_table(env_id: str, variants: dict[str, list[dict]]) -> tuple[str, li
     for base in BASELINES:
         if base not in variants or not dnper:
             continue
-        row = {"baseline": base}
+        row: dict[str, Any] = {"baseline": base}
+        cells = []
         for _column, key, budget, higher in CLAIMS:
             ours, theirs = [r[key] for r in dnper], [r[key] for r in variants[base]]
             censor = None if budget is None else [r[budget] for r in dnper + variants[base]]
             row[key] = verdict(ours, theirs, higher, censor)
+            text = row[key]
+            if row[key] == CANNOT_TELL:
+                n = seeds_needed(ours, theirs, higher, censor)
+                row[f"{key}_seeds_needed"] = n
+                text += f" (~{n} seeds)" if n is not None else " (> 100 seeds, or no difference)"
+            cells.append(text)
         rows.append(row)
-        lines.append(f"| {base} | " + " | ".join(row[c[1]] for c in CLAIMS) + " |")
+        lines.append(f"| {base} | " + " | ".join(cells) + " |")
     lines += ["", "Rule: *holds* when every DNPER-DDPG run has a value and its 95% interval of the mean lies "
               "strictly on the better side of the baseline's; *does not hold* when the baseline's mean is at "
               "least as good and it misses no more runs; *cannot tell* otherwise. A run that never reached the "
-              "threshold (or never became stable) counts at its budget, a lower bound on its time.", ""]
+              "threshold (or never became stable) counts at its budget, a lower bound on its time. After "
+              "*cannot tell*: how many seeds per algorithm would separate the two at the measured difference "
+              "and spread, a bootstrap power estimate (80%; `dnper_edu.study.metrics.seeds_needed`).", ""]
     return "\n".join(lines) + "\n", rows
 
 
@@ -190,8 +216,60 @@ def figure6(env_id: str, variants: dict[str, list[dict]], out: Path, order: list
     return path
 
 
-def write_report(grid_dir: str | Path) -> Path:
-    """Write GRID_DIR/report/ and return the path of report.md."""
+def final_returns_figure(env_id: str, variants: dict[str, list[dict]], out: Path, order: list[str]) -> Path:
+    """Each seed's final return as a point, per algorithm, with the mean and its 95% interval."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 3.6), layout="constrained")
+    present = [v for v in order if variants.get(v)]
+    for x, variant in enumerate(present):
+        values = [r["final_return"] for r in variants[variant]]
+        jitter = np.linspace(-0.12, 0.12, len(values))
+        ax.plot(x + jitter, values, "o", ms=5, alpha=0.8)
+        s = summarize(values)
+        ax.errorbar(x + 0.3, s["mean"], yerr=[[s["mean"] - s["ci_low"]], [s["ci_high"] - s["mean"]]], fmt="k_",
+                    capsize=4, ms=12)
+    threshold = SOLVED_THRESHOLDS.get(env_id)
+    if threshold is not None:
+        ax.axhline(threshold, color="gray", ls=":", lw=1, label=f"threshold {threshold:g}")
+        ax.legend(loc="best", fontsize=8)
+    ax.set_xticks(range(len(present)), present, rotation=20)
+    ax.set_ylabel("final return (10 episodes)")
+    ax.set_title(f"{env_id}: each seed's final return; mean and 95% interval (black)", fontsize=10)
+    path = out / f"final_returns_{env_id}.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def changes_table(previous: dict[str, Any], found: dict[str, dict[str, list[dict]]]) -> str:
+    """Old against new, per environment and algorithm: mean final return and mean first step at the
+    threshold (seeds that reached it), with how many seeds each mean is over."""
+    header = ["environment", "algorithm", "final return: before", "now", "first step at threshold: before", "now"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    old: dict[tuple[str, str], list[dict]] = defaultdict(list)
+    for name, cell in previous.get("cells", {}).items():
+        env_id, variant, _ = name.split("/")
+        old[(env_id, variant)].append(cell)
+    def mean(cells: list[dict], key: str, digits: int) -> str:
+        got = [c[key] for c in cells if c.get(key) is not None]
+        return "-" if not got else f"{_num(float(np.mean(got)), digits)} ({len(got)}/{len(cells)})"
+
+    for env_id in [e for e in ENV_ORDER if e in found]:
+        for variant in [v for v in ["dnper", *BASELINES, *ABLATIONS[1:]] if v in found[env_id]]:
+            new, before = found[env_id][variant], old.get((env_id, variant), [])
+            lines.append(f"| {env_id} | {variant} | {mean(before, 'final_return', 1)} | "
+                         f"{mean(new, 'final_return', 1)} | {mean(before, 'threshold_step', 0)} | "
+                         f"{mean(new, 'threshold_step', 0)} |")
+    return "\n".join(lines) + "\n"
+
+
+def write_report(grid_dir: str | Path, previous: str | Path | None = None) -> Path:
+    """Write GRID_DIR/report/ and return the path of report.md. ``previous``: a ``previous.json`` of
+    an earlier reproduction (`experiments/snapshot_previous.py`), for a table of what changed."""
     grid = Path(grid_dir)
     found = collect(grid)
     out = grid / "report"
@@ -226,11 +304,17 @@ def write_report(grid_dir: str | Path) -> Path:
         parts += env_parts
         (out / f"tables_{env_id}.md").write_text("\n".join(env_parts))  # for the docs to include
         fig = figure6(env_id, variants, out, order)
+        points = final_returns_figure(env_id, variants, out, order)
         parts.append(f"![Figure 6, {env_id}]({fig.name})\n")
+        parts.append(f"![Final returns, {env_id}]({points.name})\n")
         results["envs"][env_id] = {"stats": stats, "verdicts": verdict_rows,
                                    "convergence": conv_rows, "reward": rew_rows,
                                    "runs": {v: [{k: r[k] for k in r if k != "cell"} for r in runs]
                                             for v, runs in variants.items()}}
+    if previous is not None:
+        changes = changes_table(json.loads(Path(previous).read_text()), found)
+        (out / "changes.md").write_text(changes)
+        parts += ["## What changed against the previous reproduction", "", changes]
     path = out / "report.md"
     path.write_text("\n".join(parts))
     (out / "results.json").write_text(json.dumps(results, indent=2, default=float) + "\n")
