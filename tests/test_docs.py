@@ -196,10 +196,10 @@ def measured(server: str, site: Path, page: str, script: str, tmp_path, width: i
     over ``doc``, the page's document), and return what it evaluated to (as text)."""
     probe = site / f"_probe_{abs(hash((page, script))) % 10**8}.html"
     probe.write_text(
-        "<html><body><iframe id='f' style='width:%dpx;height:900px;border:0' src='%s'></iframe><pre id='out'>"
-        "pending</pre><script>document.getElementById('f').onload = () => { const doc = "
+        f"<html><body><iframe id='f' style='width:{width}px;height:900px;border:0' src='{page}'></iframe>"
+        "<pre id='out'>pending</pre><script>document.getElementById('f').onload = () => { const doc = "
         "document.getElementById('f').contentDocument; setTimeout(() => { document.getElementById('out')"
-        ".textContent = String(%s); }, 500); };</script></body></html>" % (width, page, script))
+        f".textContent = String({script}); }}, 500); }};</script></body></html>")
     result = subprocess.run(
         [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
          "--disable-background-networking", "--disable-component-update", "--disable-sync",

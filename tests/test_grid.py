@@ -71,7 +71,7 @@ def test_compare_then_report_then_rerun_skips_finished_cells(tmp_path, capsys):
 
     assert main(["report", str(grid)]) == 0
     report = (grid / "report" / "report.md").read_text()
-    for heading in ["Table IV", "Table VII", "decrease rate", "value added", "paper: average", "IQM", "Verdicts"]:
+    for heading in ["Table IV", "Table VII", "decrease rate", "value added", "paper: mean", "IQM", "Verdicts"]:
         assert heading in report
     assert (grid / "report" / "figure6_Pendulum-v1.png").stat().st_size > 10_000
     results = json.loads((grid / "report" / "results.json").read_text())
