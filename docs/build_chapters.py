@@ -4,11 +4,14 @@
     python docs/build_chapters.py --all        # every chapter
     python docs/build_chapters.py 05 07        # these chapters
     python docs/build_chapters.py --quick      # quick mode, for trying the site out: the pages then say so
+    python docs/build_chapters.py --text       # only the prose changed: copy it in, no re-execution
 
 The executed copies go to ``docs/chapters/`` (the chapters in ``notebooks/`` stay without outputs).
-Each records, in its metadata under ``dnper_edu``, the SHA-256 of the notebook it was run from, the
-fingerprint of the library code it ran (`dnper_edu.course.chapters.library_fingerprint`), the mode,
-the date and how long it took; ``tests/test_docs.py`` fails when one is stale.
+Each records, in its metadata under ``dnper_edu``, the SHA-256 of the code cells it ran (`code_sha256`),
+the fingerprint of the library code (`dnper_edu.course.chapters.library_fingerprint`), the mode, the
+date and how long it took; ``tests/test_docs.py`` fails when one is stale (`stale_reason`). Prose is
+not executed: when only markdown cells changed, ``--text`` copies them into the executed copy, and the
+test fails until it has (the copy's markdown must equal the chapter's).
 """
 
 from __future__ import annotations
@@ -30,17 +33,56 @@ QUICK_BOX = ('<div class="admonition warning"><p class="admonition-title">Built 
              "describes. Run <code>make chapters</code> for the full runs.</p></div>")
 
 
-def source_hash(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+def is_box(cell: nbformat.NotebookNode) -> bool:
+    """The "built from a quick run" box that a quick build puts first: not part of the chapter."""
+    return cell.get("metadata", {}).get("dnper_edu") == "quick-box"
 
 
-def stale(path: Path, fingerprint: str) -> bool:
+def code_sha256(nb: nbformat.NotebookNode) -> str:
+    """The hash of what executing ``nb`` runs: every code cell's source, in order, and where the
+    markdown cells sit between them (their text is left out)."""
+    parts = [c.source if c.cell_type == "code" else f"<{c.cell_type}>" for c in nb.cells if not is_box(c)]
+    return hashlib.sha256("\x00".join(parts).encode()).hexdigest()
+
+
+def markdown_of(nb: nbformat.NotebookNode) -> list[str]:
+    return [c.source for c in nb.cells if c.cell_type == "markdown" and not is_box(c)]
+
+
+def stale_reason(notebook: Path, executed: Path, fingerprint: str) -> str | None:
+    """Why the site's executed copy of a chapter does not show what the chapter computes and says now
+    (or None): missing, quick mode, code changed, library changed, or prose not copied in."""
+    if not executed.exists():
+        return f"{executed.name} has no executed copy"
+    source, copy = nbformat.read(notebook, as_version=4), nbformat.read(executed, as_version=4)
+    meta = copy.metadata.get("dnper_edu", {})
+    if meta.get("mode") != "full":
+        return f"{executed.name} was executed in {meta.get('mode')} mode"
+    if meta.get("code_sha256") != code_sha256(source):
+        return f"the code of {notebook.name} changed since its copy was executed"
+    if meta.get("library_fingerprint") != fingerprint:
+        return f"the library's code changed since {executed.name} was executed"
+    if markdown_of(copy) != markdown_of(source):
+        return f"the prose of {notebook.name} changed: run `python docs/build_chapters.py --text`"
+    return None
+
+
+def copy_text(path: Path) -> bool:
+    """Copy the chapter's markdown cells into its executed copy when the code is unchanged; True if done."""
     out = DEST / path.name
     if not out.exists():
-        return True
-    meta = nbformat.read(out, as_version=4).metadata.get("dnper_edu", {})
-    return (meta.get("source_sha256") != source_hash(path) or meta.get("library_fingerprint") != fingerprint
-            or meta.get("mode") != "full")
+        return False
+    source, copy = nbformat.read(path, as_version=4), nbformat.read(out, as_version=4)
+    if copy.metadata.get("dnper_edu", {}).get("code_sha256") != code_sha256(source):
+        return False
+    cells = [c for c in copy.cells if not is_box(c)]
+    boxes = [c for c in copy.cells if is_box(c)]
+    for mine, theirs in zip(cells, source.cells, strict=True):
+        if mine.cell_type == "markdown":
+            mine.source = theirs.source
+    copy.cells = boxes + cells
+    nbformat.write(copy, out)
+    return True
 
 
 def execute(path: Path, quick: bool, fingerprint: str) -> float:
@@ -61,8 +103,8 @@ def execute(path: Path, quick: bool, fingerprint: str) -> float:
             os.environ["DNPER_EDU_QUICK"] = env_before
     seconds = time.perf_counter() - start
     if quick:
-        nb.cells.insert(0, nbformat.v4.new_markdown_cell(QUICK_BOX))
-    nb.metadata["dnper_edu"] = {"source_sha256": source_hash(path), "library_fingerprint": fingerprint,
+        nb.cells.insert(0, nbformat.v4.new_markdown_cell(QUICK_BOX, metadata={"dnper_edu": "quick-box"}))
+    nb.metadata["dnper_edu"] = {"code_sha256": code_sha256(nb), "library_fingerprint": fingerprint,
                                 "mode": "quick" if quick else "full", "executed": time.strftime("%Y-%m-%d %H:%M"),
                                 "seconds": round(seconds, 1)}
     DEST.mkdir(parents=True, exist_ok=True)
@@ -75,16 +117,26 @@ def main() -> int:
     parser.add_argument("chapters", nargs="*", help="chapter numbers (default: the stale ones)")
     parser.add_argument("--all", action="store_true")
     parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--text", action="store_true", help="copy changed prose into the executed copies")
     args = parser.parse_args()
     sys.path.insert(0, str(ROOT))
     from dnper_edu.course.chapters import library_fingerprint
 
     fingerprint = library_fingerprint()
     paths = sorted(SOURCE.glob("*.ipynb"))
+    if args.text:
+        for path in paths:
+            done = copy_text(path)
+            print(f"{path.name}: {'prose copied' if done else 'code changed or no copy: run it (no --text)'}")
+        return 0
     if args.chapters:
         paths = [p for p in paths if p.name[:2] in {c.zfill(2) for c in args.chapters}]
     elif not args.all:
-        paths = [p for p in paths if args.quick or stale(p, fingerprint)]
+        reasons = {p: stale_reason(p, DEST / p.name, fingerprint) for p in paths}
+        for p, reason in reasons.items():
+            if reason and "prose" in reason and copy_text(p):
+                print(f"{p.name}: prose copied (code unchanged, not re-executed)")
+        paths = [p for p in paths if args.quick or (reasons[p] and "prose" not in reasons[p])]
     total = 0.0
     for path in paths:
         print(f"{path.name}: executing in {'quick' if args.quick else 'full'} mode ...", flush=True)

@@ -127,51 +127,54 @@ def test_no_page_loads_anything_from_another_host(site):
         assert not remote, f"{html.relative_to(site)} loads {remote[:2]}"
 
 
-def stale_reason(notebook: Path, executed: Path, fingerprint: str) -> str | None:
-    """Why the site's executed copy of a chapter does not show what the chapter computes now (or None)."""
-    import hashlib
+def build_chapters():
+    """docs/build_chapters.py as a module: the one place that says when an executed copy is stale."""
+    import importlib.util
 
-    import nbformat
-
-    if not executed.exists():
-        return f"{executed.name} has no executed copy"
-    meta = nbformat.read(executed, as_version=4).metadata.get("dnper_edu", {})
-    if meta.get("mode") != "full":
-        return f"{executed.name} was executed in {meta.get('mode')} mode"
-    if meta.get("source_sha256") != hashlib.sha256(notebook.read_bytes()).hexdigest():
-        return f"{notebook.name} changed since its copy was executed"
-    if meta.get("library_fingerprint") != fingerprint:
-        return f"the library's code changed since {executed.name} was executed"
-    return None
+    spec = importlib.util.spec_from_file_location("build_chapters", ROOT / "docs" / "build_chapters.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def test_the_site_shows_full_runs_of_the_current_chapters():
     from dnper_edu.course.chapters import library_fingerprint
 
-    fingerprint = library_fingerprint()
+    fingerprint, stale_reason = library_fingerprint(), build_chapters().stale_reason
     reasons = [stale_reason(nb, ROOT / "docs" / "chapters" / nb.name, fingerprint)
                for nb in sorted((ROOT / "notebooks").glob("*.ipynb"))]
     reasons = [r for r in reasons if r]
     assert not reasons, "run `make chapters`: " + "; ".join(reasons)
 
 
-def test_the_staleness_check_catches_a_changed_chapter_or_library(tmp_path):
-    import hashlib
-
+def test_the_staleness_check_catches_changed_code_library_or_prose(tmp_path, monkeypatch):
     import nbformat
 
+    module = build_chapters()
+    monkeypatch.setattr(module, "DEST", tmp_path / "chapters")
     notebook = tmp_path / "01_x.ipynb"
-    nbformat.write(nbformat.v4.new_notebook(), notebook)
-    executed = tmp_path / "out.ipynb"
     nb = nbformat.v4.new_notebook()
-    nb.metadata["dnper_edu"] = {"mode": "full", "library_fingerprint": "abc",
-                                "source_sha256": hashlib.sha256(notebook.read_bytes()).hexdigest()}
+    nb.cells = [nbformat.v4.new_markdown_cell("# One"), nbformat.v4.new_code_cell("x = 1")]
+    nbformat.write(nb, notebook)
+    executed = module.DEST / "01_x.ipynb"
+    assert "no executed copy" in module.stale_reason(notebook, executed, "abc")
+    module.DEST.mkdir()
+    nb.metadata["dnper_edu"] = {"mode": "full", "library_fingerprint": "abc", "code_sha256": module.code_sha256(nb)}
     nbformat.write(nb, executed)
-    assert stale_reason(notebook, executed, "abc") is None
-    assert "library" in stale_reason(notebook, executed, "other")
-    notebook.write_text(notebook.read_text() + " ")
-    assert "changed" in stale_reason(notebook, executed, "abc")
-    assert "no executed copy" in stale_reason(notebook, tmp_path / "missing.ipynb", "abc")
+    assert module.stale_reason(notebook, executed, "abc") is None
+    assert "library" in module.stale_reason(notebook, executed, "other")
+
+    nb.cells[0].source = "# One, reworded"  # prose only: copied in without running anything
+    nbformat.write(nb, notebook)
+    assert "prose" in module.stale_reason(notebook, executed, "abc")
+    assert module.copy_text(notebook)
+    assert module.stale_reason(notebook, executed, "abc") is None
+    assert nbformat.read(executed, as_version=4).cells[0].source == "# One, reworded"
+
+    nb.cells[1].source = "x = 2"  # code: must be executed again, prose copying refuses
+    nbformat.write(nb, notebook)
+    assert "code" in module.stale_reason(notebook, executed, "abc")
+    assert not module.copy_text(notebook)
 
 
 def test_the_fingerprint_ignores_docstrings_but_not_code(tmp_path, monkeypatch):

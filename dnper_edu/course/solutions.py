@@ -8,6 +8,8 @@ those runs). The capstone's solutions (Chapter 7) are in `dnper_edu.course.capst
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import torch
 
@@ -71,30 +73,14 @@ def solution_priority(delta: torch.Tensor, reward: torch.Tensor, eps: float) -> 
     return delta + reward + eps
 
 
+def _read_think() -> dict[str, str]:
+    """The entries of ``think.md``: ``## 1.4`` headings, each followed by its text."""
+    from pathlib import Path
+
+    text = (Path(__file__).with_name("think.md")).read_text()
+    entries = re.split(r"^## (\d+\.\d+)\s*$", text, flags=re.MULTILINE)
+    return {key: " ".join(body.split()) for key, body in zip(entries[1::2], entries[2::2], strict=True)}
+
+
 #: the expected outcome of every "think" exercise, by chapter and number, with full-run numbers
-THINK: dict[str, str] = {
-    "1.4": (
-        "Compare at equal *stationary* spread: OU with theta 0.15 and dt 1 has stationary std "
-        "sigma / sqrt(2 theta - theta^2) = 1.91 sigma, so OU sigma 0.2 matches Gaussian sigma 0.38. On "
-        "Pendulum both solve (the full run of Chapter 1: DDPG with OU at about -130 after 10 000 steps, "
-        "Gaussian alike): the pendulum's own dynamics swing it, exploration matters little here."
-    ),
-    "2.3": (
-        "Raise gamma towards 1 and the overestimation of a single critic grows: the bias of max over noisy "
-        "estimates is compounded over an effective horizon 1 / (1 - gamma). The twin critics' minimum "
-        "keeps the bias small or slightly negative."
-    ),
-    "3.4": (
-        "With alpha = 0 eq. 12 is uniform over ranks (every P(j) = 1/S) and eq. 13's weights are all 1: "
-        "rank-based replay becomes uniform replay. With alpha = 1 the top 1% of 10 000 ranks take "
-        "about half of all draws."
-    ),
-    "4.3": (
-        "Multiply every reward by k and, once the critics have refit, every TD error is k times larger too, "
-        "so eq. 14's priorities scale by k and the ranks do not change; adding a constant to every reward "
-        "shifts every priority alike (and the TD errors not at all), so ranks stay the same again. What "
-        "decides how much the reward term matters is how spread out rewards are compared with the TD "
-        "errors: on MountainCar the +100 goal reward dwarfs every TD error, and goal transitions stay near "
-        "rank 1 long after they have been learnt."
-    ),
-}
+THINK: dict[str, str] = _read_think()
