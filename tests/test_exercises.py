@@ -69,6 +69,11 @@ CASES = {
         lambda d, r, e: d + r.abs() + e,
         lambda d, r, e: d + r,  # forgets eps
     ]),
+    "value_added": (ex.check_value_added, sol.solution_value_added, [
+        lambda b, d: float(np.mean(b) - np.mean(d)),  # the sign reversed
+        lambda b, d: float(np.sum(d) - np.sum(b)),  # sums: right only when both have as many runs
+        lambda b, d: float((np.mean(d) - np.mean(b)) / abs(np.mean(b)) * 100),  # a rate, not a difference
+    ]),
 }
 
 

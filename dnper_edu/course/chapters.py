@@ -109,3 +109,20 @@ def animation_html(frames: list[np.ndarray], title: str = "", fps: int = 12, siz
                                    interval=1000 / fps)
     plt.close(fig)  # the animation only, not a static copy of its first frame
     return HTML(anim.to_jshtml())
+
+
+def markdown_table(header: list[str], rows: list[list[Any]], align: str = "") -> Any:
+    """A table the notebook renders as a table (and the site as HTML), not printed text.
+
+    ``align`` has one letter per column, ``l`` or ``r`` (default: the first column left, the rest right).
+    """
+    from IPython.display import Markdown
+
+    align = align or "l" + "r" * (len(header) - 1)
+    if len(align) != len(header) or any(len(row) != len(header) for row in rows):
+        raise ValueError(f"markdown_table: {len(header)} columns in the header, align {align!r}, "
+                         f"rows of {sorted({len(row) for row in rows})} cells")
+    rule = ["---:" if a == "r" else "---" for a in align]
+    lines = ["| " + " | ".join(header) + " |", "| " + " | ".join(rule) + " |"]
+    lines += ["| " + " | ".join(str(cell) for cell in row) + " |" for row in rows]
+    return Markdown("\n".join(lines))

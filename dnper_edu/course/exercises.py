@@ -27,6 +27,7 @@ from ..losses import actor_loss
 from ..noise import OrnsteinUhlenbeckNoise
 from ..priority import dnper_priority
 from ..replay import beta_by_step, importance_weights, rank_probabilities
+from ..study.paper import value_added
 from ..targets import clipped_target, soft_update, td_error, td_target
 
 
@@ -159,3 +160,18 @@ def check_actor_loss(fn: Callable[[torch.Tensor], torch.Tensor]) -> bool:
     done, mine = _run(fn, "actor loss (eq. 4 with min)", q_pi)
     return done and _close(mine, actor_loss(q_pi, "min"), "actor loss (eq. 4 with min)",
                            "minimise minus the mean over the batch of min(Q1, Q2)")
+
+
+def check_value_added(fn: Callable[[list[float], list[float]], float]) -> bool:
+    r"""``fn(baseline_runs, dnper_runs)`` returns the paper's "value added" of one row of Tables VII-IX:
+    the mean of DNPER-DDPG's runs minus the mean of the baseline's ($\bar R_{dnper} - \bar R_{base}$)."""
+    cases = [([-190.0, -200.0, -210.0], [-170.0, -180.0, -175.0, -185.0]), ([10.0, 30.0], [5.0, 5.0, 20.0])]
+    for baseline_runs, dnper_runs in cases:  # runs of unequal length: a mean, not a sum
+        done, mine = _run(fn, "value added", list(baseline_runs), list(dnper_runs))
+        if not done:
+            return False
+        ref = value_added(float(np.mean(baseline_runs)), float(np.mean(dnper_runs)))
+        if mine is None or not np.isclose(float(mine), ref):
+            return _report("value added", False, f"got {mine} for baseline {baseline_runs} and dnper {dnper_runs}, "
+                           "expected the mean of DNPER-DDPG's runs minus the mean of the baseline's")
+    return _report("value added", True)

@@ -73,6 +73,12 @@ def solution_priority(delta: torch.Tensor, reward: torch.Tensor, eps: float) -> 
     return delta + reward + eps
 
 
+# -- Chapter 8 -----------------------------------------------------------------------------------
+def solution_value_added(baseline_runs: list[float], dnper_runs: list[float]) -> float:
+    r"""Tables VII-IX's "value added": $\bar R_{dnper} - \bar R_{base}$, each the mean of its runs."""
+    return float(np.mean(dnper_runs) - np.mean(baseline_runs))
+
+
 def _read_think() -> dict[str, str]:
     """The entries of ``think.md``: ``## 1.4`` headings, each followed by its text."""
     from pathlib import Path

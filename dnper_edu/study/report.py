@@ -47,7 +47,7 @@ def collect(grid_dir: str | Path) -> dict[str, dict[str, list[dict[str, Any]]]]:
     return found
 
 
-def _num(x: Any, digits: int = 0) -> str:
+def number(x: Any, digits: int = 0) -> str:
     """One number format everywhere: fixed digits, ``-`` for missing, and no ``-0.0``."""
     if x is None or (isinstance(x, float) and math.isnan(x)):
         return "-"
@@ -59,8 +59,8 @@ def _ci(summary: dict[str, Any], digits: int = 0) -> str:
     """``mean [low, high]`` on one line (the docs keep ``.ci`` from wrapping); ``-`` if none."""
     if summary["mean"] is None or math.isnan(summary["mean"]):
         return "-"
-    return (f'<span class="ci">{_num(summary["mean"], digits)} [{_num(summary["ci_low"], digits)}, '
-            f'{_num(summary["ci_high"], digits)}]</span>')
+    return (f'<span class="ci">{number(summary["mean"], digits)} [{number(summary["ci_low"], digits)}, '
+            f'{number(summary["ci_high"], digits)}]</span>')
 
 
 def _avg(values: list[Any]) -> float | None:
@@ -74,7 +74,7 @@ def _per_seed(runs: list[dict], key: str, digits: int = 0) -> str:
         if r[key] is None:
             return "n.r."
         mark = "†" if key == "convergence_episode" and r.get("threshold_step") is None else ""
-        return _num(r[key], digits) + mark
+        return number(r[key], digits) + mark
 
     return " / ".join(one(r) for r in runs)
 
@@ -105,9 +105,9 @@ def paper_table(env_id: str, kind: str, variants: dict[str, list[dict]]) -> tupl
         p_base = p_dnper = p_cmp = None
         if paper:
             p_base, p_dnper, p_cmp = float(np.mean(paper[0])), float(np.mean(paper[1])), paper[2]
-            paper_dnper.append(_num(p_dnper, digits))
-        body.append(f"| {base} | {_per_seed(variants[base], key, digits)} | {_num(ours_b, digits)} | "
-                    f"{_num(p_base, digits)} | {_num(ours_cmp, 1)} | {_num(p_cmp, 1)} |")
+            paper_dnper.append(number(p_dnper, digits))
+        body.append(f"| {base} | {_per_seed(variants[base], key, digits)} | {number(ours_b, digits)} | "
+                    f"{number(p_base, digits)} | {number(ours_cmp, 1)} | {number(p_cmp, 1)} |")
         rows.append({"baseline": base, "ours_baseline": ours_b, "ours_dnper": ours_d, compare: ours_cmp,
                      "paper_baseline": p_base, "paper_dnper": p_dnper, f"paper_{compare}": p_cmp})
         erratum = ERRATA.get((env_id, kind, base))
@@ -115,7 +115,7 @@ def paper_table(env_id: str, kind: str, variants: dict[str, list[dict]]) -> tupl
             errata.append(f"Erratum ({base}): {erratum}")
     if dnper:
         per_comparison = " / ".join(paper_dnper) if paper_dnper else "-"
-        lines.append(f"| **dnper** | {_per_seed(dnper, key, digits)} | {_num(ours_d, digits)} | "
+        lines.append(f"| **dnper** | {_per_seed(dnper, key, digits)} | {number(ours_d, digits)} | "
                      f"{per_comparison} | | |")
     lines += body
     lines.append("")
@@ -144,8 +144,8 @@ def stats_table(env_id: str, variants: dict[str, list[dict]], order: list[str]) 
         thr = summarize([r["threshold_step"] for r in runs])
         conv = summarize([r["convergence_episode"] for r in runs])
         out[variant] = {"final_return": final, "threshold_step": thr, "convergence_episode": conv}
-        lines.append(f"| {variant} | {len(runs)} | {_ci(final, 1)} | {_num(final['iqm'], 1)} | {thr['n']}/{len(runs)} "
-                     f"| {_ci(thr)} | {_ci(conv)} |")
+        lines.append(f"| {variant} | {len(runs)} | {_ci(final, 1)} | {number(final['iqm'], 1)} "
+                     f"| {thr['n']}/{len(runs)} | {_ci(thr)} | {_ci(conv)} |")
     return "\n".join(lines) + "\n", out
 
 
@@ -256,7 +256,7 @@ def changes_table(previous: dict[str, Any], found: dict[str, dict[str, list[dict
         old[(env_id, variant)].append(cell)
     def mean(cells: list[dict], key: str, digits: int) -> str:
         got = [c[key] for c in cells if c.get(key) is not None]
-        return "-" if not got else f"{_num(float(np.mean(got)), digits)} ({len(got)}/{len(cells)})"
+        return "-" if not got else f"{number(float(np.mean(got)), digits)} ({len(got)}/{len(cells)})"
 
     for env_id in [e for e in ENV_ORDER if e in found]:
         for variant in [v for v in ["dnper", *BASELINES, *ABLATIONS[1:]] if v in found[env_id]]:
