@@ -119,11 +119,20 @@ def test_chapters_show_math_and_plots(server, tmp_path, chapter):
     assert page.images >= 1, "the executed chapter shows no plot"
 
 
+def remote_loads(text: str) -> list[str]:
+    """The addresses on other hosts that a page's scripts, styles, images or imports would fetch."""
+    tags = re.findall(r"<(?:script|link|img)[^>]*>", text)
+    # a canonical link names the page's own public address; it loads nothing
+    remote = [m.group(1) for tag in tags if 'rel="canonical"' not in tag
+              for m in [re.search(r'(?:src|href)="(https?://[^"]+)"', tag)] if m]
+    return remote + re.findall(r'import\("(https?://[^"]+)"\)', text)
+
+
 def test_no_page_loads_anything_from_another_host(site):
+    probe = '<link rel="stylesheet" href="https://cdn.example/x.css"><link rel="canonical" href="https://a.b/">'
+    assert remote_loads(probe) == ["https://cdn.example/x.css"]  # the check sees a CDN, ignores canonical
     for html in site.rglob("*.html"):
-        text = html.read_text()
-        remote = re.findall(r'<(?:script|link|img)[^>]+(?:src|href)="(https?://[^"]+)"', text)
-        remote += re.findall(r'import\("(https?://[^"]+)"\)', text)
+        remote = remote_loads(html.read_text())
         assert not remote, f"{html.relative_to(site)} loads {remote[:2]}"
 
 
@@ -239,3 +248,13 @@ def test_the_theme_toggle_and_the_page_footer_exist(server, site, tmp_path):
                      "!!doc.querySelector('.md-footer__link--next'), !!doc.querySelector('.md-footer__link--prev')]",
                      tmp_path)
     assert found == "true,true,true"
+
+
+def test_the_chapters_animations_play_offline():
+    import numpy as np
+
+    from dnper_edu.course.chapters import animation_html
+
+    html = animation_html([np.zeros((8, 8, 3), dtype=np.uint8)] * 3, title="t").data
+    assert remote_loads(html) == [] and "font-awesome" not in html and 'class="fa' not in html
+    assert "\u25b6" in html  # the play button still has a face

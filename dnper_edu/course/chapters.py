@@ -108,7 +108,26 @@ def animation_html(frames: list[np.ndarray], title: str = "", fps: int = 12, siz
     anim = animation.FuncAnimation(fig, lambda i: image.set_data(frames[i]), frames=len(frames),
                                    interval=1000 / fps)
     plt.close(fig)  # the animation only, not a static copy of its first frame
-    return HTML(anim.to_jshtml())
+    return HTML(offline_jshtml(anim.to_jshtml()))
+
+
+#: matplotlib's player buttons as characters: its HTML draws them with Font Awesome, from a CDN
+_PLAYER_ICONS = {"fa-minus": "\u2212", "fa-fast-backward": "\u23ee", "fa-step-backward": "\u23f4\u23f4",
+                 "fa-play": "\u25b6", "fa-pause": "\u23f8", "fa-step-forward": "\u23f5\u23f5",
+                 "fa-fast-forward": "\u23ed", "fa-plus": "+"}
+
+
+def offline_jshtml(html: str) -> str:
+    """matplotlib's JavaScript animation without the Font Awesome stylesheet it loads from a CDN (the
+    notebook and the site must work offline): each button's icon becomes a plain character."""
+    import re
+
+    html = re.sub(r"<link[^>]*font-awesome[^>]*>", "", html)
+    html = html.replace('<i class="fa fa-play fa-flip-horizontal"></i>', "\u25c0")  # play backwards
+    html = re.sub(r'<i class="fa (fa-[a-z-]+)"></i>', lambda m: _PLAYER_ICONS.get(m.group(1), "?"), html)
+    if "http://" in html or "https://" in html:
+        raise RuntimeError("animation_html: matplotlib's player refers to another host; update offline_jshtml")
+    return html
 
 
 def markdown_table(header: list[str], rows: list[list[Any]], align: str = "") -> Any:
