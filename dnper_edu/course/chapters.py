@@ -72,24 +72,44 @@ def library_fingerprint() -> str:
     return digest.hexdigest()
 
 
-def episode_frames(env_id: str, policy: Any, steps: int, every: int = 2, seed: int = 0,
-                   scale: int = 2) -> tuple[list[np.ndarray], float]:
+def episode_frames(env_id: str, policy: Any, steps: int | None = None, every: int = 2, seed: int = 0,
+                   scale: int = 2, max_frames: int | None = None) -> tuple[list[np.ndarray], float]:
     """Rendered frames of one episode of ``policy(obs) -> action`` (every ``every``-th step, each
-    ``scale`` times smaller) and the return over those steps. Rendering needs no screen."""
+    ``scale`` times smaller) and the return over those steps. Rendering needs no screen.
+
+    ``steps`` caps the episode (default: until it ends). With ``max_frames``, ``every`` is chosen so
+    that at most that many frames remain (one pass without rendering measures the episode's length,
+    so ``policy`` must be deterministic).
+    """
+    import math
     import os
 
     import gymnasium as gym
 
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # rgb_array needs no display (and SDL says so otherwise)
+    limit = steps if steps is not None else 10**9
+    if max_frames is not None:
+        env = gym.make(env_id)
+        obs, _ = env.reset(seed=seed)
+        length = 0
+        while length < limit:
+            obs, _, terminated, truncated, _ = env.step(policy(obs))
+            length += 1
+            if terminated or truncated:
+                break
+        env.close()
+        every = max(1, math.ceil(length / max_frames))
     env = gym.make(env_id, render_mode="rgb_array")
     obs, _ = env.reset(seed=seed)
-    frames, total = [], 0.0
-    for t in range(steps):
+    frames, total, t = [], 0.0, 0
+    while t < limit:
         if t % every == 0:
             frames.append(env.render()[::scale, ::scale])
         obs, reward, terminated, truncated, _ = env.step(policy(obs))
         total += float(reward)
+        t += 1
         if terminated or truncated:
+            frames.append(env.render()[::scale, ::scale])  # how it ended
             break
     env.close()
     return frames, total
@@ -101,7 +121,8 @@ def animation_html(frames: list[np.ndarray], title: str = "", fps: int = 12, siz
     from IPython.display import HTML
     from matplotlib import animation
 
-    fig, ax = plt.subplots(figsize=(size, size), dpi=60)
+    height, width = frames[0].shape[:2]
+    fig, ax = plt.subplots(figsize=(size * width / height, size), dpi=60)  # ``size``: the height, inches
     ax.axis("off")
     ax.set_title(title, fontsize=9)
     image = ax.imshow(frames[0])
