@@ -50,6 +50,18 @@ def test_the_table_is_the_trace(stepper):
         assert stepper.written[trace["indices"] == slot][0] == pytest.approx(copies.mean(), rel=1e-6)
 
 
+def test_the_sliders_hold_the_configs_own_values_exactly():
+    """Shown in a browser, a float slider snaps its value to its step and sends it back: tau 0.005 became
+    0.0050119 without anyone touching it (experiments/stepper_in_jupyterlab.py saw it)."""
+    s = Stepper(tiny(tau=0.0037, alpha=0.63, beta0=0.41, noise_sigma=0.27))
+    try:
+        for slider, value in [(s.tau, 0.0037), (s.alpha, 0.63), (s.beta0, 0.41), (s.sigma, 0.27)]:
+            assert slider.value == value and value in [v for _, v in slider.options]
+        assert [v for _, v in s.tau.options] == sorted(v for _, v in s.tau.options)
+    finally:
+        s.close()
+
+
 def test_sliders_change_the_next_update(stepper):
     stepper.step(1)
     stepper.alpha.value = 1.5

@@ -41,6 +41,19 @@ COLUMNS = [
 ]
 
 
+#: the values each slider offers (the config's own value is always added)
+ALPHAS = tuple(round(0.1 * k, 1) for k in range(0, 21))
+BETAS = tuple(round(0.05 * k, 2) for k in range(0, 21))
+TAUS = (0.0001, 0.0002, 0.0005, 0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0)
+SIGMAS = tuple(round(0.05 * k, 2) for k in range(0, 21))
+
+
+def slider_options(value: float, grid: tuple[float, ...]) -> list[tuple[str, float]]:
+    """``(label, value)`` pairs for a selection slider: the grid plus ``value`` itself, exactly, in order."""
+    values = sorted(set(grid) | {value})
+    return [(f"{v:g}", v) for v in values]
+
+
 def _number(x: Any) -> str:
     """Five significant digits (the table is for reading numbers, not for a narrow screen)."""
     return "-" if x is None else f"{float(x):.5g}"
@@ -104,10 +117,13 @@ class Stepper:
         self.step10_button = w.Button(description="10 updates", icon="fast-forward")
         self.readout = w.HTML()
         cfg = self.trainer.config
-        self.alpha = w.FloatSlider(value=cfg.alpha, min=0.0, max=2.0, step=0.05, description="alpha")
-        self.beta0 = w.FloatSlider(value=cfg.beta0, min=0.0, max=1.0, step=0.05, description="beta0")
-        self.tau = w.FloatLogSlider(value=cfg.tau, base=10, min=-4, max=0, step=0.1, description="tau")
-        self.sigma = w.FloatSlider(value=cfg.noise_sigma, min=0.0, max=1.0, step=0.05, description="noise")
+        # sliders over exact values that include the config's own: a float slider snaps a value to its
+        # step in the browser and sends it back (tau 0.005 became 0.0050119 by being shown)
+        self.alpha = w.SelectionSlider(options=slider_options(cfg.alpha, ALPHAS), value=cfg.alpha, description="alpha")
+        self.beta0 = w.SelectionSlider(options=slider_options(cfg.beta0, BETAS), value=cfg.beta0, description="beta0")
+        self.tau = w.SelectionSlider(options=slider_options(cfg.tau, TAUS), value=cfg.tau, description="tau")
+        self.sigma = w.SelectionSlider(options=slider_options(cfg.noise_sigma, SIGMAS), value=cfg.noise_sigma,
+                                       description="noise")
         self.row = w.BoundedIntText(value=0, min=0, max=max(0, cfg.batch_size - 1), description="row")
         self.losses = w.HTML()
         self.table = w.HTML()
