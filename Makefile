@@ -31,9 +31,9 @@ lint: dev
 bench: dev
 	$(BIN)/python benchmarks/run_all.py
 
-# every chapter executed in full mode, stored in docs/chapters/ for the site (about 40 minutes on 2 cores)
+# every chapter executed in full mode, stored in docs/chapters/ for the site (about 8 minutes on 2 cores)
 chapters: dev
-	$(BIN)/python docs/build_chapters.py
+	$(BIN)/python docs/build_chapters.py --jobs 2
 
 # (NO_MKDOCS_2_WARNING: Material's end-of-life notice; we stay on MkDocs on purpose, see docs/usage.md)
 docs: dev

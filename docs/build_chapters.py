@@ -5,6 +5,7 @@
     python docs/build_chapters.py 05 07        # these chapters
     python docs/build_chapters.py --quick      # quick mode, for trying the site out: the pages then say so
     python docs/build_chapters.py --text       # only the prose changed: copy it in, no re-execution
+    python docs/build_chapters.py --jobs 2     # two chapters at a time (make chapters does this)
 
 The executed copies go to ``docs/chapters/`` (the chapters in ``notebooks/`` stay without outputs).
 Each records, in its metadata under ``dnper_edu``, the SHA-256 of the code cells it ran (`code_sha256`),
@@ -112,13 +113,41 @@ def execute(path: Path, quick: bool, fingerprint: str) -> float:
     return seconds
 
 
+def run_in_parallel(paths: list[Path], jobs: int, quick: bool) -> int:
+    """Split the chapters into ``jobs`` groups of about equal running time (the last recorded one, or
+    5 minutes for a chapter never run) and execute each group in its own process."""
+    import subprocess
+
+    def seconds(path: Path) -> float:
+        out = DEST / path.name
+        if out.exists():
+            return float(nbformat.read(out, as_version=4).metadata.get("dnper_edu", {}).get("seconds", 300.0))
+        return 300.0
+
+    groups: list[list[Path]] = [[] for _ in range(jobs)]
+    loads = [0.0] * jobs
+    for path in sorted(paths, key=seconds, reverse=True):  # longest first, each to the least loaded group
+        k = loads.index(min(loads))
+        groups[k].append(path)
+        loads[k] += seconds(path)
+    start = time.perf_counter()
+    procs = [subprocess.Popen([sys.executable, __file__, *(p.name[:2] for p in group), *(["--quick"] if quick else [])])
+             for group in groups if group]
+    codes = [proc.wait() for proc in procs]
+    print(f"{len(paths)} chapters in {len(procs)} processes: {(time.perf_counter() - start) / 60:.1f} minutes")
+    return max(codes)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("chapters", nargs="*", help="chapter numbers (default: the stale ones)")
     parser.add_argument("--all", action="store_true")
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--text", action="store_true", help="copy changed prose into the executed copies")
+    parser.add_argument("--jobs", type=int, default=1, help="chapters executed at once, each in its own process")
     args = parser.parse_args()
+    if args.jobs < 1:
+        parser.error(f"--jobs must be at least 1, got {args.jobs}")
     sys.path.insert(0, str(ROOT))
     from dnper_edu.course.chapters import library_fingerprint
 
@@ -137,6 +166,8 @@ def main() -> int:
             if reason and "prose" in reason and copy_text(p):
                 print(f"{p.name}: prose copied (code unchanged, not re-executed)")
         paths = [p for p in paths if args.quick or (reasons[p] and "prose" not in reasons[p])]
+    if args.jobs > 1 and len(paths) > 1:
+        return run_in_parallel(paths, args.jobs, args.quick)
     total = 0.0
     for path in paths:
         print(f"{path.name}: executing in {'quick' if args.quick else 'full'} mode ...", flush=True)
