@@ -7,17 +7,24 @@ TORCH ?= torch==2.13.0
 
 .PHONY: install dev tui test lint bench docs docs-serve notebooks chapters clean
 
-install:
+# each set-up runs once, and again when pyproject.toml changes (a stamp in the venv), so that `make tui`
+# opens the app straight away the second time, without pip's output in front of it
+install: $(VENV)/.stamp-install
+dev: $(VENV)/.stamp-dev
+
+$(VENV)/.stamp-install: pyproject.toml
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	@$(BIN)/python -m pip install -q --upgrade pip
 	@$(BIN)/python -m pip install -q $(TORCH)
 	@$(BIN)/python -m pip install -q -e ".[box2d]"
+	@touch $@
 
-dev:
+$(VENV)/.stamp-dev: pyproject.toml
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	@$(BIN)/python -m pip install -q --upgrade pip
 	@$(BIN)/python -m pip install -q $(TORCH)
 	@$(BIN)/python -m pip install -q -e ".[box2d,dev,docs,compare,ray]"
+	@touch $@ $(VENV)/.stamp-install
 
 tui: install
 	$(BIN)/dnper-tui
