@@ -83,12 +83,12 @@ def paper_table(env_id: str, kind: str, variants: dict[str, list[dict]]) -> tupl
     """One of Tables IV-IX: ``kind`` is ``"convergence"`` (episodes) or ``"reward"``. One row per
     algorithm, ours beside the paper's; a baseline's row also compares DNPER-DDPG with it."""
     key = "convergence_episode" if kind == "convergence" else "final_return"
-    number = TABLE_NUMBERS[(env_id, kind)]
+    table_no = TABLE_NUMBERS[(env_id, kind)]
     what = "Convergence time (episodes)" if kind == "convergence" else "Cumulative reward (final evaluation)"
     compare = "decrease rate %" if kind == "convergence" else "value added"
     header = ["algorithm", "per seed (ours)", "mean (ours)", "paper: mean", f"DNPER-DDPG vs it: {compare}, ours",
               "paper"]
-    lines = [f"**Table {number}: {what}, {env_id}**", "", "| " + " | ".join(header) + " |",
+    lines = [f"**Table {table_no}: {what}, {env_id}**", "", "| " + " | ".join(header) + " |",
              "|" + "---|" * len(header)]
     dnper = variants.get("dnper", [])
     digits = 1 if kind == "reward" else 0
