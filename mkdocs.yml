@@ -38,10 +38,12 @@ exclude_docs: |
   results/**/*.csv
   results/**/*.json
   results/**/tables_*.md
+  results/**/changes.md
   results/reproduction/cells/
-  results/reproduction/rerun/
+  results/reproduction/rerun/cells/
 not_in_nav: |
   results/reproduction/report/report.md
+  results/reproduction/rerun/report/report.md
 
 hooks:
   - docs/hooks.py

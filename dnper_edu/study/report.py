@@ -282,10 +282,11 @@ def write_report(grid_dir: str | Path, previous: str | Path | None = None) -> Pa
                   f"({command.get('started', '?')}); budgets `{json.dumps(command.get('budgets', {}))}`{steps}"]
     parts.append("")
     parts += [
-        f"Convergence time: the first episode after which the {CONVERGENCE_WINDOW}-episode moving average of the "
-        f"training return stays within {int(CONVERGENCE_TOLERANCE * 100)}% (of the curve's total rise) of its final "
-        "level. Threshold: Pendulum-v1 -200, MountainCarContinuous-v0 90, LunarLanderContinuous-v3 200, on the "
-        "deterministic evaluation. CI: 95% percentile bootstrap of the mean over seeds; IQM: interquartile mean.", ""]
+        f"Convergence time: the first episode from which the {CONVERGENCE_WINDOW}-episode moving average of the "
+        f"training return never again falls more than {int(CONVERGENCE_TOLERANCE * 100)}% of the curve's total rise "
+        "below its final level (one-sided: rising above it does not count against it). Threshold: Pendulum-v1 "
+        "-200, MountainCarContinuous-v0 90, LunarLanderContinuous-v3 200, on the deterministic evaluation. "
+        "CI: 95% percentile bootstrap of the mean over seeds; IQM: interquartile mean.", ""]
     results: dict[str, Any] = {"settings": settings, "envs": {}}
     for env_id in sorted(found, key=lambda e: ENV_ORDER.index(e) if e in ENV_ORDER else 99):
         variants = found[env_id]
