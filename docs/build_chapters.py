@@ -39,6 +39,21 @@ def is_box(cell: nbformat.NotebookNode) -> bool:
     return cell.get("metadata", {}).get("dnper_edu") == "quick-box"
 
 
+WIDGET_NOTE = ("<p><em>In JupyterLab the stepper widget appears here (it needs a running kernel); on this page the "
+               "cells below show what it displays, as static text and figures.</em></p>")
+
+
+def static_widgets(nb: nbformat.NotebookNode) -> None:
+    """Widget outputs become a short note, and the widget state goes: the page would otherwise load the
+    widget manager from a CDN (unpkg) to draw a widget that has no kernel behind it."""
+    nb.metadata.pop("widgets", None)
+    for cell in nb.cells:
+        for output in cell.get("outputs", []):
+            data = output.get("data", {})
+            if "application/vnd.jupyter.widget-view+json" in data:
+                output["data"] = {"text/html": WIDGET_NOTE, "text/plain": "(a widget: it needs a running kernel)"}
+
+
 def code_sha256(nb: nbformat.NotebookNode) -> str:
     """The hash of what executing ``nb`` runs: every code cell's source, in order, and where the
     markdown cells sit between them (their text is left out)."""
@@ -82,6 +97,7 @@ def copy_text(path: Path) -> bool:
         if mine.cell_type == "markdown":
             mine.source = theirs.source
     copy.cells = boxes + cells
+    static_widgets(copy)
     nbformat.write(copy, out)
     return True
 
@@ -103,6 +119,7 @@ def execute(path: Path, quick: bool, fingerprint: str) -> float:
         else:
             os.environ["DNPER_EDU_QUICK"] = env_before
     seconds = time.perf_counter() - start
+    static_widgets(nb)
     if quick:
         nb.cells.insert(0, nbformat.v4.new_markdown_cell(QUICK_BOX, metadata={"dnper_edu": "quick-box"}))
     nb.metadata["dnper_edu"] = {"code_sha256": code_sha256(nb), "library_fingerprint": fingerprint,

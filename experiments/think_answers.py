@@ -52,7 +52,7 @@ def chapter_functions(notebook: str, names: set[str], namespace: dict) -> dict:
 def first_step_at(trainer, threshold: float) -> int | None:
     from dnper_edu import read_run
 
-    run = read_run(trainer.run_dir)
+    run = read_run(trainer.run_dir.path)
     hits = [int(s) for s, r in zip(run.eval["step"], run.eval["mean_return"], strict=True) if r >= threshold]
     return hits[0] if hits else None
 

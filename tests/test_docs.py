@@ -125,12 +125,18 @@ def remote_loads(text: str) -> list[str]:
     # a canonical link names the page's own public address; it loads nothing
     remote = [m.group(1) for tag in tags if 'rel="canonical"' not in tag
               for m in [re.search(r'(?:src|href)="(https?://[^"]+)"', tag)] if m]
-    return remote + re.findall(r'import\("(https?://[^"]+)"\)', text)
+    remote += re.findall(r'import\("(https?://[^"]+)"\)', text)
+    # an inline script that builds a script element from an address (nbconvert's widget loader)
+    for body in re.findall(r"<script[^>]*>(.*?)</script>", text, flags=re.DOTALL):
+        remote += re.findall(r"""=\s*['"](https?://[^'"]+\.js)['"]""", body)
+    return remote
 
 
 def test_no_page_loads_anything_from_another_host(site):
     probe = '<link rel="stylesheet" href="https://cdn.example/x.css"><link rel="canonical" href="https://a.b/">'
     assert remote_loads(probe) == ["https://cdn.example/x.css"]  # the check sees a CDN, ignores canonical
+    loader = "<script>var src = 'https://unpkg.com/@jupyter-widgets/html-manager@*/dist/embed-amd.js';</script>"
+    assert remote_loads(loader) == ["https://unpkg.com/@jupyter-widgets/html-manager@*/dist/embed-amd.js"]
     for html in site.rglob("*.html"):
         remote = remote_loads(html.read_text())
         assert not remote, f"{html.relative_to(site)} loads {remote[:2]}"

@@ -122,7 +122,7 @@ def animation_html(frames: list[np.ndarray], title: str = "", fps: int = 12, siz
     from matplotlib import animation
 
     height, width = frames[0].shape[:2]
-    fig, ax = plt.subplots(figsize=(size * width / height, size), dpi=60)  # ``size``: the height, inches
+    fig, ax = plt.subplots(figsize=(size * width / height, size), dpi=100)  # ``size``: the height, inches
     ax.axis("off")
     ax.set_title(title, fontsize=9)
     image = ax.imshow(frames[0])
@@ -132,10 +132,11 @@ def animation_html(frames: list[np.ndarray], title: str = "", fps: int = 12, siz
     return HTML(offline_jshtml(anim.to_jshtml()))
 
 
-#: matplotlib's player buttons as characters: its HTML draws them with Font Awesome, from a CDN
-_PLAYER_ICONS = {"fa-minus": "\u2212", "fa-fast-backward": "\u23ee", "fa-step-backward": "\u23f4\u23f4",
-                 "fa-play": "\u25b6", "fa-pause": "\u23f8", "fa-step-forward": "\u23f5\u23f5",
-                 "fa-fast-forward": "\u23ed", "fa-plus": "+"}
+#: matplotlib's player buttons as characters (its HTML draws them with Font Awesome, from a CDN); shapes
+#: every font has, not the Media Controls block (boxes in Debian's Chromium)
+_PLAYER_ICONS = {"fa-minus": "\u2212", "fa-fast-backward": "|\u25c0\u25c0", "fa-step-backward": "\u25c0|",
+                 "fa-play": "\u25b6", "fa-pause": "||", "fa-step-forward": "|\u25b6",
+                 "fa-fast-forward": "\u25b6\u25b6|", "fa-plus": "+"}
 
 
 def offline_jshtml(html: str) -> str:

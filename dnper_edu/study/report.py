@@ -123,10 +123,11 @@ def paper_table(env_id: str, kind: str, variants: dict[str, list[dict]]) -> tupl
         lines.append("The paper ran DNPER-DDPG separately for each comparison: its row gives those averages "
                      "in the order of the rows below it; we use the same five runs for every comparison.")
     lines += [*errata, ""]
-    lines.append("n.r.: never converged by the definition above within the budget. †: the curve became stable "
-                 "without its evaluation ever reaching the solved threshold (a stable failure, such as PPO "
-                 "before it learns, or a car that pushes without arriving); such times count in the means, as "
-                 "the paper's definition would count them, so read those comparisons with care." if kind ==
+    lines.append("n.r.: never converged by the definition above within the budget; the means cover the runs "
+                 "that converged (the verdicts count a run that never converged at its budget). †: the curve "
+                 "became stable without its evaluation ever reaching the solved threshold (a stable failure, "
+                 "such as PPO before it learns, or a car that pushes without arriving); such times count in the "
+                 "means, as the paper's definition would count them, so read those comparisons with care." if kind ==
                  "convergence" else "Final deterministic evaluation, 10 episodes without exploration noise.")
     return "\n".join(lines) + "\n", rows
 
