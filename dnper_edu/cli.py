@@ -157,18 +157,24 @@ class StopOnSignal:
         return 128 + int(self.received) if self.received is not None else 0
 
 
+def resume_total_steps(args: argparse.Namespace) -> int | None:
+    """With ``--resume``: the new ``--total-steps`` if one was given (a run continues with its own settings;
+    any other setting given is refused in one line, as ``dnper-edu train`` and ``dnper-tui`` both do)."""
+    overrides = {f.name for f in dataclasses.fields(Config) if getattr(args, f.name, None) is not None}
+    if overrides - {"total_steps"}:
+        raise ConfigError(
+            f"--resume continues a run with its own settings; only --total-steps may change "
+            f"(got --{sorted(overrides - {'total_steps'})[0].replace('_', '-')})"
+        )
+    return int(parse_setting(_field("total_steps"), args.total_steps)) if args.total_steps else None
+
+
 def cmd_train(args: argparse.Namespace) -> int:
     from .progress import TrainingProgress
     from .training import Trainer
 
     if args.resume is not None:
-        overrides = {f.name for f in dataclasses.fields(Config) if getattr(args, f.name) is not None}
-        if overrides - {"total_steps"}:
-            raise ConfigError(
-                f"--resume continues a run with its own settings; only --total-steps may change "
-                f"(got --{sorted(overrides - {'total_steps'})[0].replace('_', '-')})"
-            )
-        total = int(parse_setting(_field("total_steps"), args.total_steps)) if args.total_steps else None
+        total = resume_total_steps(args)
         progress = TrainingProgress(disable=args.quiet)
         control = Control()
         trainer = Trainer.resume(args.resume, observers=[progress], control=control, total_steps=total)

@@ -278,3 +278,44 @@ def test_80x24_every_panel_is_readable(tab):
     for title in titles:
         assert title in text, f"{title!r} missing from\n{text}"
     assert not re.search(COLLISION, text), text
+
+
+def test_resume_takes_a_new_length_and_refuses_other_settings(tmp_path, capsys):
+    from dnper_tui.app import build_parser, check_before_start
+
+    run = tmp_path / "run"
+    Trainer(tiny(total_steps=300, learning_starts=100, eval_every=0), run).run()
+    assert main(["--resume", str(run), "--algo", "td3"]) == 2  # like dnper-edu train: one line, exit 2
+    err = capsys.readouterr().err
+    assert "only --total-steps may change (got --algo)" in err and len(err.strip().splitlines()) == 1
+    args = build_parser().parse_args(["--resume", str(run), "--total-steps", "500"])
+    check_before_start(args)
+    assert args.resume_total_steps == 500
+    session = make_session("thread", resume=str(run), total_steps=args.resume_total_steps)
+    assert session.trainer.config.total_steps == 500  # the finished 300-step run goes on to 500
+
+
+def test_the_rate_restarts_when_training_resumes():
+    from dnper_tui.app import Model
+    from dnper_tui.session import BufferSnapshot
+
+    model = Model()
+    fields = {f: None for f in BufferSnapshot.__dataclass_fields__}
+
+    def snap(t, step):
+        return BufferSnapshot(**(fields | {"wall_time": t, "step": step}))
+
+    model.apply(snap(0.0, 0))
+    model.apply(snap(1.0, 300))
+    assert model.steps_per_second() == pytest.approx(300)
+    # paused from t = 1 to t = 61, then resumed: the 60 s of pause must not count
+    model.restart_rate()
+    model.apply(snap(61.25, 375))
+    model.apply(snap(61.5, 450))
+    assert model.steps_per_second() == pytest.approx(300)
+
+
+def test_the_help_text_is_paragraphs_the_screen_wraps():
+    from dnper_tui.app import _prose
+
+    assert _prose("one line\nof a paragraph\n\nthe next\n") == "one line of a paragraph\n\nthe next\n"

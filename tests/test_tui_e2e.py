@@ -144,3 +144,23 @@ def test_question_mark_opens_the_help(tmp_path):
         assert term.exit_status() == 0
     finally:
         term.close()
+
+
+def test_closing_the_terminal_keeps_the_run_and_the_app_ends(tmp_path):
+    """A closed window (SIGHUP, the terminal gone): the checkpoint is written and the app does not hang
+    in its shutdown writing to a terminal that no longer exists (it once did, for ever)."""
+    run = tmp_path / "run"
+    term = Terminal(tmp_path, f"{TUI} --out {run} {TINY}")
+    try:
+        wait_running(term)
+        app = term.pid()
+        term.tmux("kill-session", "-t", "t")  # the pane and its terminal go: the app gets SIGHUP
+        deadline = time.time() + 20
+        while time.time() < deadline and subprocess.run(["kill", "-0", str(app)], capture_output=True).returncode == 0:
+            time.sleep(0.2)
+        assert subprocess.run(["kill", "-0", str(app)], capture_output=True).returncode != 0, "the app still runs"
+        assert load_checkpoint(run / "checkpoint.pt")["counters"]["step"] > 500
+        lingering = subprocess.run(["pgrep", "-f", f"--out {run}"], capture_output=True, text=True).stdout.split()
+        assert not lingering, f"processes of the run still alive: {lingering}"
+    finally:
+        term.close()

@@ -14,6 +14,8 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
+import os
+import re
 import signal
 import sys
 import time
@@ -29,7 +31,7 @@ from textual.containers import Container, VerticalScroll
 from textual.screen import ModalScreen
 from textual.widgets import Footer, Static, TabbedContent, TabPane
 
-from dnper_edu.cli import OneLineParser, add_config_options, config_from_args, default_run_dir
+from dnper_edu.cli import OneLineParser, add_config_options, config_from_args, default_run_dir, resume_total_steps
 from dnper_edu.envs import make_env
 from dnper_edu.errors import ConfigError, DnperError, RunFolderError
 from dnper_edu.runs import RunDir
@@ -117,7 +119,10 @@ class Model:
             self.trace, self.trace_step = item.trace, item.step
         elif isinstance(item, BufferSnapshot):
             self.snapshot = item
-            self._rate.append((item.wall_time, item.step))
+            if self._rate and self._rate[-1][1] == item.step:  # paused (or between steps): the window starts now
+                self._rate[-1] = (item.wall_time, item.step)
+            else:
+                self._rate.append((item.wall_time, item.step))
         elif isinstance(item, Checkpointed):
             self.checkpoint = item
         elif isinstance(item, Paused):
@@ -127,6 +132,10 @@ class Model:
             self.finished = item
         elif isinstance(item, Failed):
             self.failed = item.message
+
+    def restart_rate(self) -> None:
+        """Forget the rate's window (training resumes after a pause)."""
+        self._rate.clear()
 
     def steps_per_second(self) -> float | None:
         if len(self._rate) < 2:
@@ -140,6 +149,11 @@ class Model:
         if self.finished is None or self.finished.reason != "done" or not self.evals:
             return None
         return self.evals[-1]
+
+
+def _prose(text: str) -> str:
+    """Paragraphs as one line each (the screen wraps them to its width); blank lines stay."""
+    return re.sub(r"(?<!\n)\n(?!\n|$)", " ", text)
 
 
 class HelpScreen(ModalScreen):
@@ -223,6 +237,8 @@ class DnperTui(App):
         self.run_worker(self.action_quit_training(), exclusive=True, group="quit")
 
     def on_tabbed_content_tab_activated(self, event: TabbedContent.TabActivated) -> None:
+        if event.pane.id == "step":  # the arrow keys move the table's selection straight away
+            self.query_one("#step-table").focus()
         self._dirty = True
         self.call_after_refresh(self.refresh_view)
 
@@ -253,6 +269,7 @@ class DnperTui(App):
 
     def action_resume(self) -> None:
         self.queued_steps = 0
+        self.model.restart_rate()  # steps/s and the ETA count from now: the pause is not running time
         self.session.resume()
         self._dirty = True
         self.refresh_bindings()
@@ -306,6 +323,14 @@ class DnperTui(App):
             if self.model.finished is not None or self.model.failed is not None or not self.session.alive:
                 break
             await asyncio.sleep(0.02)
+        if self.exit_status == 128 + int(signal.SIGHUP):
+            # the terminal is gone: Textual's shutdown would wait for ever to write to it. The checkpoint is
+            # written (Finished came); end the training process and leave without restoring a terminal.
+            with contextlib.suppress(Exception):
+                self.session.join(timeout=5)
+                if hasattr(self.session, "terminate"):
+                    self.session.terminate()
+            os._exit(self.exit_status)
         self.exit(self.exit_status)
 
     # -- refresh from the session's events, a few times per second ---------------------------
@@ -498,24 +523,24 @@ class DnperTui(App):
         text.append("dnper-tui: keys\n", style="bold")
         text.append(KEYS + "\n\n")
         text.append("Training [1]\n", style="bold")
-        text.append("returns: every training episode (•), their moving average of 10 (line), the deterministic\n"
+        text.append(_prose("returns: every training episode (•), their moving average of 10 (line), the deterministic\n"
                     "evaluations (o). loss: the critic's eq. 2 and the actor's eq. 4 (right axis). Q: the mean of\n"
                     "Q1 and Q2 over the update's batch and their gap |Q1-Q2| (right axis). Without colour each\n"
                     "series has its own marker, named in its legend. agent: the current episode, drawn from the\n"
-                    "observation (the pendulum and its torque, the car on the hill, the lander).\n\n")
+                    "observation (the pendulum and its torque, the car on the hill, the lander).\n\n"))
         text.append("Buffer [2]\n", style="bold")
-        text.append("priorities: a histogram of every stored p (eq. 14 adds the raw reward, so p can be < 0).\n"
+        text.append(_prose("priorities: a histogram of every stored p (eq. 14 adds the raw reward, so p can be < 0).\n"
                     "P(rank): eq. 12 on log axes, x the last batch's ranks. weights: eq. 13 for the last batch,\n"
                     "by rank. The strip: the buffer's slots left to right, each column the mean rank of its\n"
                     "slots (taller = higher priority), ^ under the columns the last batch drew from, W the slot\n"
-                    "the next transition is written to. In plots, L and ⅃ mark the left and right y axes.\n\n")
+                    "the next transition is written to. In plots, L and ⅃ mark the left and right y axes.\n\n"))
         text.append("Step [3]\n", style="bold")
-        text.append("one row per sample of the last traced update, by rank: slot, rank, P(j) (eq. 12), W_j\n"
+        text.append(_prose("one row per sample of the last traced update, by rank: slot, rank, P(j) (eq. 12), W_j\n"
                     "(eq. 13), reward r, y1 and y2 (eq. 8, 9: each critic's own target), y = min(y1, y2)\n"
                     "(eq. 11), Q1 and Q2, δ = |y1-Q1| + |y2-Q2| (eq. 10), p = δ + r + ε (eq. 14, the priority\n"
                     "written back). The panel below shows every number of the selected row (arrows move).\n"
                     "One slot can appear twice with different y1 and y2: each copy draws its own target-policy\n"
-                    "noise (eq. 8-9); the buffer writes back the mean of the copies' p.\n")
+                    "noise (eq. 8-9); the buffer writes back the mean of the copies' p.\n"))
         if meta is not None and meta.n_critics == 1:
             text.append(f"{meta.algo} has one critic: y2, Q2 and the twin terms show as '-'.\n")
         if meta is not None and not meta.prioritized:
@@ -549,8 +574,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def check_before_start(args: argparse.Namespace) -> tuple[Any, str | None, str | None]:
-    """Everything the app cannot run is refused here, before the screen opens (one line, exit 2)."""
+    """Everything the app cannot run is refused here, before the screen opens (one line, exit 2).
+    With ``--resume`` only ``--total-steps`` may be given (``args.resume_total_steps``), as for the CLI."""
+    args.resume_total_steps = None
     if args.resume is not None:
+        args.resume_total_steps = resume_total_steps(args)
         folder = RunDir(args.resume)
         config = folder.config()
         if config.algo == "ppo":
@@ -582,7 +610,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         config, run_dir, resume = check_before_start(args)
-        session = make_session(args.backend, config=config, run_dir=run_dir, resume=resume, paused=args.paused)
+        session = make_session(args.backend, config=config, run_dir=run_dir, resume=resume, paused=args.paused,
+                               total_steps=args.resume_total_steps)
     except DnperError as err:
         if args.debug:
             raise

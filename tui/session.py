@@ -137,9 +137,9 @@ class Forwarder:
 
 
 def build_trainer(config: Config | None, run_dir: str | None, resume: str | None, forwarder: Forwarder,
-                  control: Control) -> Trainer:
-    if resume is not None:
-        trainer = Trainer.resume(resume, observers=[forwarder], control=control)
+                  control: Control, total_steps: int | None = None) -> Trainer:
+    if resume is not None:  # total_steps: a new length for the resumed run (None: its own)
+        trainer = Trainer.resume(resume, observers=[forwarder], control=control, total_steps=total_steps)
     else:
         trainer = Trainer(config, run_dir, observers=[forwarder], control=control)
     trainer.step_events = True
@@ -249,7 +249,7 @@ class ThreadSession(_Session):
     backend = "thread"
 
     def __init__(self, config: Config | None = None, run_dir: str | None = None, resume: str | None = None,
-                 paused: bool = False, trainer: Trainer | None = None) -> None:
+                 paused: bool = False, trainer: Trainer | None = None, total_steps: int | None = None) -> None:
         self.events = queue.Queue()
         self.control = Control(paused=paused)
         forwarder = Forwarder([], self.events)
@@ -260,13 +260,13 @@ class ThreadSession(_Session):
             forwarder.trainer_ref.append(trainer)
             self.trainer = trainer
         else:
-            self.trainer = build_trainer(config, run_dir, resume, forwarder, self.control)
+            self.trainer = build_trainer(config, run_dir, resume, forwarder, self.control, total_steps)
         self._worker = threading.Thread(target=_train, args=(self.trainer, self.events), daemon=True,
                                         name="dnper-training")
 
 
 def _child(config_dict: dict | None, run_dir: str | None, resume: str | None, paused: bool,
-           events: Any, commands: Any, log_path: str) -> None:
+           events: Any, commands: Any, log_path: str, total_steps: int | None = None) -> None:
     """The child process: errors to the log file, build the trainer, serve the control channel, train."""
     log = open(log_path, "a", buffering=1)  # noqa: SIM115 (the child's stderr until it ends)
     os.dup2(log.fileno(), 2)  # also what C code and a dying interpreter write
@@ -290,7 +290,7 @@ def _child(config_dict: dict | None, run_dir: str | None, resume: str | None, pa
     forwarder = Forwarder([], events)
     try:
         config = None if config_dict is None else Config.from_dict(config_dict)
-        trainer = build_trainer(config, run_dir, resume, forwarder, control)
+        trainer = build_trainer(config, run_dir, resume, forwarder, control, total_steps)
     except DnperError as err:
         events.put(Failed(str(err)))
         return
@@ -320,7 +320,7 @@ class ProcessSession(_Session):
     backend = "process"
 
     def __init__(self, config: Config | None = None, run_dir: str | None = None, resume: str | None = None,
-                 paused: bool = False) -> None:
+                 paused: bool = False, total_steps: int | None = None) -> None:
         ctx = mp.get_context("spawn")
         self.events = ctx.Queue()
         commands = ctx.Queue()
@@ -334,7 +334,7 @@ class ProcessSession(_Session):
         self._worker = ctx.Process(
             target=_child, name="dnper-training", daemon=True,
             args=(None if config is None else config.to_dict(), run_dir, resume, paused, self.events, commands,
-                  self.log_path),
+                  self.log_path, total_steps),
         )
         self.control = _RemoteControl(commands, paused)
 
