@@ -319,3 +319,27 @@ def test_the_help_text_is_paragraphs_the_screen_wraps():
     from dnper_tui.app import _prose
 
     assert _prose("one line\nof a paragraph\n\nthe next\n") == "one line of a paragraph\n\nthe next\n"
+
+
+@pytest.mark.parametrize(("algo", "y_header", "p_header", "detail"), [
+    ("ddpg", "y 3", "p", "(eq.3)"), ("per-ddpg", "y 3", "p |δ|", "PER's priority"),
+    ("dnper", "y1 8", "p 14", "(eq.14)"),
+])
+def test_the_step_tab_says_what_each_algorithm_computes(algo, y_header, p_header, detail):
+    session = ThreadSession(config=small(algo=algo), paused=True)
+    app = DnperTui(session)
+
+    async def scenario():
+        async with app.run_test(size=(100, 30)) as pilot:
+            await wait_for(pilot, lambda: app.model.paused_at is not None, timeout=60)
+            await pilot.press("n")
+            await wait_for(pilot, lambda: app.model.trace is not None, timeout=60)
+            await pilot.press("3")
+            await pilot.pause(0.5)
+            labels = [str(c.label) for c in app.query_one(StepTable).columns.values()]
+            assert y_header in labels and p_header in labels
+            assert detail in str(app.query_one("#row-detail").render())
+            await pilot.press("q")
+
+    asyncio.run(scenario())
+    assert session.join(timeout=10)

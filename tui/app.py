@@ -455,7 +455,9 @@ class DnperTui(App):
         capacity = snap.capacity if snap else 0
         if not m.meta.prioritized:
             text.append("Uniform replay\n", style="bold")
-            text.append(f"{m.meta.algo}: every stored transition is drawn\nwith P = 1/S, every weight is 1.\n")
+            share = f"1/{size:,}" if size else "1/S"
+            text.append(f"{m.meta.algo}: every stored transition is drawn\nwith P = 1/S = {share} (S: stored now),\n"
+                        "every weight is 1.\n")
             text.append(f"stored {size:,} of {capacity:,}\n")
             text.append("(rank-based replay: per-ddpg, dnper)\n", style="dim")
             return text

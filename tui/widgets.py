@@ -15,6 +15,7 @@ from collections.abc import Sequence
 import numpy as np
 from rich.text import Text
 from textual.widgets import DataTable, Static
+from textual.widgets.data_table import ColumnKey
 from textual_plotext import PlotextPlot
 
 from dnper_edu.replay import rank_probabilities
@@ -279,7 +280,7 @@ class BufferStrip(Static):
 
 #: the step table's columns: (trace key, header with the equation number)
 STEP_COLUMNS = [
-    ("indices", "slot"), ("ranks", "rank"), ("probabilities", "P12"), ("weights", "W13"),
+    ("indices", "slot"), ("ranks", "rank"), ("probabilities", "P 12"), ("weights", "W 13"),
     ("reward", "r"), ("y1", "y1 8"), ("y2", "y2 9"), ("y", "y 11"), ("q1", "Q1"), ("q2", "Q2"),
     ("delta", "δ 10"), ("priority", "p 14"),
 ]
@@ -299,6 +300,30 @@ def cell(trace: dict, key: str, i: int) -> str:
 #: display width of each step column: slot and rank up to 5 digits, P(j) 6, other numbers 5 (+1 space)
 STEP_WIDTHS = {"indices": 6, "ranks": 6, "probabilities": 7}
 
+#: what a column computes in algorithms other than dnper (the paper's equation numbers are DNPER-DDPG's):
+#: one critic has the single target of eq. 3 and the TD error of eq. 7; PER-DDPG's priority is |delta| + eps
+STEP_HEADERS = {
+    "ddpg": {"y1": "y 3", "y": "y", "delta": "δ 7", "priority": "p"},
+    "per-ddpg": {"y1": "y 3", "y": "y", "delta": "δ 7", "priority": "p |δ|"},
+    "td3": {"delta": "δ", "priority": "p"},
+}
+
+
+def step_headers(algo: str) -> list[str]:
+    """The Step table's column headers for ``algo`` (dnper's equation numbers where they apply)."""
+    changes = STEP_HEADERS.get(algo, {})
+    return [changes.get(key, header) for key, header in STEP_COLUMNS]
+
+
+def row_detail_labels(algo: str) -> dict[str, str]:
+    """The equation each number of the row detail comes from, for ``algo``."""
+    if algo in ("ddpg", "per-ddpg"):
+        return {"y": "(eq.3)", "delta": "(|y - Q|, eq.7)",
+                "priority": "(|δ| + ε, PER's priority)" if algo == "per-ddpg" else "(not used: uniform replay)"}
+    if algo == "td3":
+        return {"y": "(eq.8,9 -> y eq.11)", "delta": "(not used: uniform replay)", "priority": "(not used)"}
+    return {"y": "(eq.8,9 -> y eq.11)", "delta": "(eq.10)", "priority": "(eq.14)"}
+
 
 class StepTable(DataTable):
     """One row per sample of the traced update, every number from the library's trace; slot and
@@ -309,6 +334,7 @@ class StepTable(DataTable):
         super().__init__(cell_padding=0, fixed_columns=2, **kwargs)
         self._shown: dict | None = None
         self._order: np.ndarray | None = None
+        self._algo = "dnper"
 
     def on_mount(self) -> None:
         self.cursor_type = "row"
@@ -320,6 +346,12 @@ class StepTable(DataTable):
         if self._shown is trace:
             return
         row, scroll = self.cursor_row, self.scroll_y
+        algo = str(trace.get("algo", "dnper"))
+        if algo != self._algo:  # headers that say what this algorithm computes
+            for (_, key_header), label in zip(STEP_COLUMNS, step_headers(algo), strict=True):
+                self.columns[ColumnKey(key_header)].label = Text(label)
+            self._algo = algo
+            self.refresh()
         self.clear()
         n = len(trace["indices"])
         self._order = np.arange(n) if trace.get("ranks") is None else np.argsort(trace["ranks"], kind="stable")
@@ -348,8 +380,12 @@ class RowDetail(Static):
         get = {key: cell(trace, key, i) for key, _ in STEP_COLUMNS}
         text.append(f"slot {get['indices']} rank {get['ranks']}: ", style="bold")
         text.append(f"P(j) {get['probabilities']} (eq.12), W {get['weights']} (eq.13), r {get['reward']}; ")
-        text.append(f"y1 {get['y1']} y2 {get['y2']} (eq.8,9) -> y {get['y']} (eq.11); ")
-        text.append(f"Q1 {get['q1']} Q2 {get['q2']}; δ {get['delta']} (eq.10); p {get['priority']} (eq.14)")
+        eq = row_detail_labels(str(trace.get("algo", "dnper")))
+        if get["y2"] == "-":  # one critic: its target is eq. 3's
+            text.append(f"y {get['y1']} {eq['y']}; Q {get['q1']}; ")
+        else:
+            text.append(f"y1 {get['y1']} y2 {get['y2']} -> y {get['y']} {eq['y']}; Q1 {get['q1']} Q2 {get['q2']}; ")
+        text.append(f"δ {get['delta']} {eq['delta']}; p {get['priority']} {eq['priority']}")
         if trace.get("indices") is not None and int((trace["indices"] == trace["indices"][i]).sum()) > 1:
             text.append("  this slot is in the batch more than once: each copy has its own target noise",
                         style="dim")
