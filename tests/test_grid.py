@@ -186,3 +186,19 @@ def test_verify_cell_reruns_a_committed_cell(tmp_path, capsys):
     episodes.write_text(episodes.read_text().replace(",200,", ",201,", 1))  # row 1: step 200 -> 201
     assert verify_cell.main(str(tmp_path / "cell")) == 1
     assert "episodes.csv differs from row 1" in capsys.readouterr().out
+
+
+def test_seeds_needed_grows_as_the_difference_shrinks():
+    from dnper_edu.study.metrics import seeds_needed
+
+    spread = [-3.0, -1.0, 0.0, 1.0, 3.0]
+    far = seeds_needed([x + 10 for x in spread], spread, True)
+    near = seeds_needed([x + 2 for x in spread], spread, True)
+    assert far == 5 and near is not None and near > far  # a small difference needs more seeds (30 here)
+    assert seeds_needed(spread, spread, True) is None  # equal means: no number of seeds tells them apart
+    # a run that never got there counts at its budget (100), as in verdict: it widens our spread
+    theirs = [40.0, 45.0, 50.0, 47.0]
+    assert seeds_needed([10.0, 12.0, 11.0, 13.0], theirs, False, censor=[100] * 8) == 5
+    assert seeds_needed([10.0, None, 12.0, 11.0], theirs, False, censor=[100] * 8) > 5
+    with pytest.raises(ValueError, match="censor needs 8 budgets"):
+        seeds_needed([1.0, 2.0, 3.0, 4.0], [1.0, 2.0, 3.0, 5.0], False, censor=[100])

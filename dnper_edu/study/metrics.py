@@ -116,6 +116,17 @@ def summarize(values: Sequence[float | None], seed: int = 0) -> dict[str, Any]:
 HOLDS, DOES_NOT_HOLD, CANNOT_TELL = "holds", "does not hold", "cannot tell"
 
 
+def _censored(ours: list, theirs: list, censor: Sequence[float] | None) -> list:
+    """``ours + theirs`` with each run that never got there (``None``) at its budget from ``censor``
+    (one budget per run, ours first); unchanged without ``censor``."""
+    if censor is None:
+        return ours + theirs
+    censor = list(censor)
+    if len(censor) != len(ours) + len(theirs):
+        raise ValueError(f"censor needs {len(ours) + len(theirs)} budgets, got {len(censor)}")
+    return [c if v is None else v for v, c in zip(ours + theirs, censor, strict=True)]
+
+
 def verdict(
     ours: Sequence[float | None],
     theirs: Sequence[float | None],
@@ -135,13 +146,7 @@ def verdict(
     * **cannot tell**: anything else (overlapping intervals, or missing runs on our side).
     """
     ours, theirs = list(ours), list(theirs)
-    if censor is not None:
-        censor = list(censor)
-        if len(censor) != len(ours) + len(theirs):
-            raise ValueError(f"censor needs {len(ours) + len(theirs)} budgets, got {len(censor)}")
-        filled = [c if v is None else v for v, c in zip(ours + theirs, censor, strict=True)]
-    else:
-        filled = ours + theirs
+    filled = _censored(ours, theirs, censor)
     a, b = summarize(filled[: len(ours)], seed), summarize(filled[len(ours):], seed)
     missing_a = sum(v is None for v in ours)
     missing_b = sum(v is None for v in theirs)
@@ -179,9 +184,7 @@ def seeds_needed(
     assumes the seeds at hand represent all seeds.
     """
     ours, theirs = list(ours), list(theirs)
-    filled = ours + theirs
-    if censor is not None:
-        filled = [c if v is None else v for v, c in zip(filled, list(censor), strict=True)]
+    filled = _censored(ours, theirs, censor)
     a = np.array([v for v in filled[: len(ours)] if v is not None], dtype=np.float64)
     b = np.array([v for v in filled[len(ours):] if v is not None], dtype=np.float64)
     if a.size < 2 or b.size < 2 or a.mean() == b.mean():
