@@ -81,10 +81,9 @@ class RankOrder:
         self.fold_factor = float(fold_factor)
         self.direct_max = int(direct_max)
         self.size = 0
-        # the base: keys at the last fold, sorted (two buffers, so that a fold allocates nothing)
-        self._buffers = (np.zeros(self.capacity, dtype=np.complex128), np.zeros(self.capacity, dtype=np.complex128))
-        self._scratch = np.zeros(self.capacity, dtype=np.complex128)  # the live base entries, during a fold
-        self._base = self._buffers[0][:0]
+        # the base: keys at the last fold, sorted, at the start of one buffer that every fold rewrites
+        self._buffer = np.zeros(self.capacity, dtype=np.complex128)
+        self._base = self._buffer[:0]
         self._is_change = np.zeros(self.capacity, dtype=bool)
         self._pending: list[tuple[np.ndarray, np.ndarray]] = []  # (slots, old priorities) not yet merged
         self._set_base(self._base)
@@ -107,7 +106,7 @@ class RankOrder:
         self.size = int(size)
         self._pending = []
         self._is_change[:] = False
-        base = self._buffers[0][: self.size]
+        base = self._buffer[: self.size]
         base[:] = np.sort(self.key(np.arange(self.size), self.priority[: self.size]))
         self._set_base(base)
 
@@ -229,15 +228,13 @@ class RankOrder:
         b = base.searchsorted(changes)
         where = np.arange(changes.shape[0]) + b - holes.searchsorted(b)  # m_i
         n = base.shape[0] - holes.shape[0] + changes.shape[0]
-        out = (self._buffers[1] if base.base is self._buffers[0] else self._buffers[0])[:n]
+        live = np.ones(base.shape[0], dtype=bool)
+        live[holes] = False
+        kept = base[live]  # a copy: the fold writes the merged order over the base's own buffer
+        out = self._buffer[:n]
         from_base = np.ones(n, dtype=bool)
         from_base[where] = False
-        if holes.shape[0]:
-            live = np.ones(base.shape[0], dtype=bool)
-            live[holes] = False
-            out[from_base] = np.compress(live, base, out=self._scratch[: n - changes.shape[0]])
-        else:
-            out[from_base] = base
+        out[from_base] = kept
         out[where] = changes
         if self._changes.shape[0]:
             self._is_change[self._changes.imag.astype(np.int64)] = False

@@ -158,11 +158,12 @@ def merge_duplicates(
     else:
         by_slot = indices.argsort(kind="stable")
         slots, values = indices[by_slot], priorities[by_slot]
-    first = np.empty(slots.shape[0], dtype=bool)
-    first[:1] = True
-    np.not_equal(slots[1:], slots[:-1], out=first[1:])
-    if first.all():
+    repeat = slots[1:] == slots[:-1]  # a copy of the slot just before it
+    if not repeat.any():
         return slots, values
+    first = np.empty(slots.shape[0], dtype=bool)  # each slot's first copy
+    first[0] = True
+    np.logical_not(repeat, out=first[1:])
     starts = np.flatnonzero(first)
     counts = np.empty_like(starts)
     counts[:-1] = starts[1:] - starts[:-1]
@@ -344,10 +345,19 @@ class SortedRankReplay(UniformReplay):
     def update_priorities(self, indices: np.ndarray, priorities: np.ndarray) -> None:
         r"""Write the new priorities (eq. 14 or $|\delta|$) of the sampled slots; a slot drawn
         several times gets the mean of its copies (`merge_duplicates`)."""
-        priorities = np.asarray(priorities, dtype=np.float64)
+        self._write(*self._checked(indices, priorities))
+
+    def _checked(self, indices: np.ndarray, priorities: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """A write-back as ``(indices, priorities)``, the priorities a float64 copy; refused (the
+        buffer keeps its previous priorities) if one is NaN or infinite."""
+        priorities = np.array(priorities, dtype=np.float64)
         assert indices.shape == priorities.shape, "one priority per sampled index"
         if not np.isfinite(priorities).all():
             raise FloatingPointError("priority is NaN or infinite; the buffer keeps its previous priorities")
+        return indices, priorities
+
+    def _write(self, indices: np.ndarray, priorities: np.ndarray) -> None:
+        """Store a checked write-back: each slot once, at the mean of its copies."""
         # a batch this buffer just drew comes by rank: the copies of a slot are neighbours
         grouped = indices is self.last_indices and self.last_ranks is not None
         slots, values = merge_duplicates(np.asarray(indices, dtype=np.int64), priorities, grouped)
@@ -414,17 +424,62 @@ class RankBasedReplay(SortedRankReplay):
     A `dnper_edu.rank_order.RankOrder` keeps the exact order of the priorities up to date from the
     slots written since the last batch (the new transition, the 64 written back), so a batch costs
     about $O(\sqrt{S})$ instead of $O(S \log S)$. Same arguments as `SortedRankReplay`.
+
+    `update_priorities` checks the write-back at once (a NaN is refused by that call) but stores it
+    when the buffer is next used: the next `add`, `sample`, or any read of ``priority``,
+    ``max_priority``, `priorities`, `ranks`, `probabilities` or a checkpoint. Nothing can tell
+    the difference, except the clock: training calls `update_priorities` between two stretches of
+    PyTorch, which push NumPy's code and data out of the CPU's caches, and writing it next to the
+    add and the draw that follow costs about half as much (``docs/performance.md``).
     """
 
     sampler = "indexed"
+    _pending: tuple[np.ndarray, np.ndarray] | None = None  # a checked write-back, not yet stored
 
     def __init__(
         self, capacity: int, obs_dim: int, act_dim: int, alpha: float = 0.7, seed: int | None = None
     ) -> None:
         super().__init__(capacity, obs_dim, act_dim, alpha, seed)
-        self._order = RankOrder(self.priority)
+        self._order = RankOrder(self._priority)
         self.inverse_cdf_min = 2**16  # from this capacity on, a full buffer draws through InverseCDF
         self._inverse_cdf: InverseCDF | None = None
+
+    # every read of the priorities stores a pending write-back first
+    @property
+    def priority(self) -> np.ndarray:
+        """The priority of every slot, shape ``(capacity,)`` (as in `SortedRankReplay`)."""
+        self.flush()
+        return self._priority
+
+    @priority.setter
+    def priority(self, value: np.ndarray) -> None:
+        self._priority = value
+
+    @property
+    def max_priority(self) -> float:
+        """The largest priority ever stored (as in `SortedRankReplay`)."""
+        self.flush()
+        return self._max_priority
+
+    @max_priority.setter
+    def max_priority(self, value: float) -> None:
+        self._max_priority = value
+
+    def update_priorities(self, indices: np.ndarray, priorities: np.ndarray) -> None:
+        r"""`SortedRankReplay.update_priorities`: checked now, stored when the buffer is next used."""
+        checked = self._checked(indices, priorities)
+        self.flush()  # (two write-backs in a row: the first goes in now)
+        self._pending = checked
+
+    def flush(self) -> None:
+        """Store the pending write-back, if there is one."""
+        pending, self._pending = self._pending, None
+        if pending is not None:
+            self._write(*pending)
+
+    def sample(self, batch_size: int, beta: float = 1.0) -> Batch:
+        self.flush()  # (the order reads the priority array itself)
+        return super().sample(batch_size, beta)
 
     def set_alpha(self, alpha: float) -> None:
         super().set_alpha(alpha)
@@ -439,6 +494,7 @@ class RankBasedReplay(SortedRankReplay):
         return np.minimum(self._inverse_cdf.count_at_most(u), cumulative.shape[0] - 1)
 
     def sorted_slots(self) -> np.ndarray:
+        self.flush()
         return self._order.order()
 
     def _slots_at(self, rank_index: np.ndarray) -> np.ndarray:
@@ -448,5 +504,6 @@ class RankBasedReplay(SortedRankReplay):
         self._order.changed(slots, old, self.size)
 
     def load_state_dict(self, state: dict) -> None:
+        self._pending = None  # the checkpoint replaces every priority
         super().load_state_dict(state)
         self._order.rebuild(self.size)

@@ -95,10 +95,10 @@ class StaleAfterReplay(RankBasedReplay):
     """A wrong fast sampler: it hears about new transitions but not about priorities written back,
     so a new transition stays at the top after its replay."""
 
-    def update_priorities(self, indices, priorities):
+    def _write(self, indices, priorities):  # where a write-back is stored
         order, self._order = self._order, _Deaf()
         try:
-            super().update_priorities(indices, priorities)
+            super()._write(indices, priorities)
         finally:
             self._order = order
 

@@ -6,6 +6,7 @@ from scipy import stats
 
 from dnper_edu.replay import (
     RankBasedReplay,
+    SortedRankReplay,
     UniformReplay,
     beta_by_step,
     importance_weights,
@@ -132,12 +133,17 @@ def test_batch_weights_match_eq13():
     np.testing.assert_array_equal(buffer.last_indices, batch.indices)
 
 
-def test_non_finite_priorities_are_refused():
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+@pytest.mark.parametrize("at", [0, 1, 2])
+def test_non_finite_priorities_are_refused(bad, at):
     buffer = RankBasedReplay(10, 3, 1, seed=0)
     fill(buffer, 3)
+    before = buffer.priorities()
+    priorities = np.array([1.0, -2.0, 0.5])
+    priorities[at] = bad
     with pytest.raises(FloatingPointError):
-        buffer.update_priorities(np.array([0, 1]), np.array([1.0, np.nan]))
-    assert np.all(np.isfinite(buffer.priorities()))
+        buffer.update_priorities(np.array([0, 1, 2]), priorities)
+    np.testing.assert_array_equal(buffer.priorities(), before)  # nothing written
 
 
 def test_state_dict_round_trip():
@@ -150,3 +156,39 @@ def test_state_dict_round_trip():
     a, b = buffer.sample(8), other.sample(8)
     np.testing.assert_array_equal(a.indices, b.indices)
     np.testing.assert_array_equal(a.obs.numpy(), b.obs.numpy())
+
+
+@pytest.mark.parametrize("read", ["priority", "max_priority", "priorities", "ranks", "probabilities", "state_dict",
+                                  "sample", "add"])
+def test_a_write_back_is_seen_by_every_read(read):
+    """The fast buffer stores a write-back when it is next used: every read must see it."""
+    buffers = [SortedRankReplay(8, 3, 1, seed=0), RankBasedReplay(8, 3, 1, seed=0)]
+    seen = []
+    for buffer in buffers:
+        fill(buffer, 8)
+        batch = buffer.sample(4)
+        values = np.array([50.0, -3.0, 7.0, 0.5])
+        buffer.update_priorities(batch.indices, values)
+        values[:] = np.nan  # the caller's array changing afterwards must not matter
+        if read == "sample":
+            seen.append(buffer.sample(4).indices.tolist())
+        elif read == "add":
+            seen.append([buffer.add(np.zeros(3), np.zeros(1), 0.0, np.zeros(3), False), buffer.max_priority])
+        elif read == "state_dict":
+            state = buffer.state_dict()
+            seen.append([state["priority"].tolist(), state["max_priority"]])
+        else:
+            value = getattr(buffer, read)
+            seen.append(np.asarray(value() if callable(value) else value).tolist())
+        assert buffers[0].max_priority >= 50.0
+    assert seen[0] == seen[1]
+
+
+def test_two_write_backs_before_a_read_both_count():
+    ref, fast = SortedRankReplay(8, 3, 1, seed=0), RankBasedReplay(8, 3, 1, seed=0)
+    for buffer in (ref, fast):
+        fill(buffer, 8)
+        buffer.update_priorities(np.array([0, 1]), np.array([9.0, 8.0]))
+        buffer.update_priorities(np.array([1, 2]), np.array([-1.0, 30.0]))
+    np.testing.assert_array_equal(ref.priorities(), fast.priorities())
+    assert fast.priorities()[[0, 1, 2]].tolist() == [9.0, -1.0, 30.0]
