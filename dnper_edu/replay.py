@@ -35,7 +35,8 @@ Two samplers draw exactly the same batches:
   ranks off the sorted list. Simple, exact, and $O(S \log S)$ per batch.
 * `RankBasedReplay`, the one training uses: the same order, kept up to date by
   `dnper_edu.rank_order.RankOrder` for the few priorities that change between batches. Exact
-  too (a test draws identical batches from both), at about the cost of the changes.
+  too (a test draws identical batches from both), at about the cost of the changes. It checks a
+  write-back of priorities at once and stores it at the buffer's next use (an add, a draw, a read).
 """
 
 from __future__ import annotations
@@ -347,20 +348,26 @@ class SortedRankReplay(UniformReplay):
         several times gets the mean of its copies (`merge_duplicates`)."""
         self._write(*self._checked(indices, priorities))
 
-    def _checked(self, indices: np.ndarray, priorities: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """A write-back as ``(indices, priorities)``, the priorities a float64 copy; refused (the
-        buffer keeps its previous priorities) if one is NaN or infinite."""
-        priorities = np.array(priorities, dtype=np.float64)
-        assert indices.shape == priorities.shape, "one priority per sampled index"
-        if not np.isfinite(priorities).all():
-            raise FloatingPointError("priority is NaN or infinite; the buffer keeps its previous priorities")
-        return indices, priorities
-
-    def _write(self, indices: np.ndarray, priorities: np.ndarray) -> None:
-        """Store a checked write-back: each slot once, at the mean of its copies."""
+    def _checked(self, indices: np.ndarray, priorities: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+        """A write-back as copies ``(slots, priorities, grouped)``; refused (the buffer keeps its
+        previous priorities) if a priority is NaN or infinite or a slot is not stored."""
         # a batch this buffer just drew comes by rank: the copies of a slot are neighbours
         grouped = indices is self.last_indices and self.last_ranks is not None
-        slots, values = merge_duplicates(np.asarray(indices, dtype=np.int64), priorities, grouped)
+        slots = np.array(indices, dtype=np.int64)
+        priorities = np.array(priorities, dtype=np.float64)
+        assert slots.shape == priorities.shape and slots.ndim == 1, "one priority per sampled index, shape (B,)"
+        if not np.isfinite(priorities).all():
+            raise FloatingPointError("priority is NaN or infinite; the buffer keeps its previous priorities")
+        if not grouped and slots.shape[0] and (slots.min() < 0 or slots.max() >= self.size):
+            raise IndexError(f"update_priorities: slots must be stored ones, 0 to {self.size - 1}; "
+                             f"got {slots.min()} to {slots.max()}")
+        return slots, priorities, grouped
+
+    def _write(self, slots: np.ndarray, priorities: np.ndarray, grouped: bool) -> None:
+        """Store a checked write-back: each slot once, at the mean of its copies."""
+        if slots.shape[0] == 0:
+            return
+        slots, values = merge_duplicates(slots, priorities, grouped)
         old = self.priority[slots]
         self.priority[slots] = values
         self.max_priority = max(self.max_priority, float(values.max()))
@@ -430,11 +437,14 @@ class RankBasedReplay(SortedRankReplay):
     ``max_priority``, `priorities`, `ranks`, `probabilities` or a checkpoint. Nothing can tell
     the difference, except the clock: training calls `update_priorities` between two stretches of
     PyTorch, which push NumPy's code and data out of the CPU's caches, and writing it next to the
-    add and the draw that follow costs about half as much (``docs/performance.md``).
+    add and the draw that follow costs about half as much (``docs/performance.md``). (One thing does
+    tell: a reference to the ``priority`` array kept from before the write-back shows it only after
+    the next use. Read ``buffer.priority`` afresh, as every caller here does. Nor is the buffer for two
+    threads at once: a read may write.)
     """
 
     sampler = "indexed"
-    _pending: tuple[np.ndarray, np.ndarray] | None = None  # a checked write-back, not yet stored
+    _pending: tuple[np.ndarray, np.ndarray, bool] | None = None  # a checked write-back, not yet stored
 
     def __init__(
         self, capacity: int, obs_dim: int, act_dim: int, alpha: float = 0.7, seed: int | None = None
@@ -453,6 +463,7 @@ class RankBasedReplay(SortedRankReplay):
 
     @priority.setter
     def priority(self, value: np.ndarray) -> None:
+        self.flush()
         self._priority = value
 
     @property
@@ -463,6 +474,7 @@ class RankBasedReplay(SortedRankReplay):
 
     @max_priority.setter
     def max_priority(self, value: float) -> None:
+        self.flush()
         self._max_priority = value
 
     def update_priorities(self, indices: np.ndarray, priorities: np.ndarray) -> None:
@@ -504,6 +516,6 @@ class RankBasedReplay(SortedRankReplay):
         self._order.changed(slots, old, self.size)
 
     def load_state_dict(self, state: dict) -> None:
-        self._pending = None  # the checkpoint replaces every priority
+        self.flush()  # as the reference has it: the write-back went in before (a refused checkpoint keeps it)
         super().load_state_dict(state)
         self._order.rebuild(self.size)

@@ -95,10 +95,10 @@ class StaleAfterReplay(RankBasedReplay):
     """A wrong fast sampler: it hears about new transitions but not about priorities written back,
     so a new transition stays at the top after its replay."""
 
-    def _write(self, indices, priorities):  # where a write-back is stored
+    def _write(self, *write_back):  # where a write-back is stored
         order, self._order = self._order, _Deaf()
         try:
-            super()._write(indices, priorities)
+            super()._write(*write_back)
         finally:
             self._order = order
 

@@ -192,3 +192,57 @@ def test_two_write_backs_before_a_read_both_count():
         buffer.update_priorities(np.array([1, 2]), np.array([-1.0, 30.0]))
     np.testing.assert_array_equal(ref.priorities(), fast.priorities())
     assert fast.priorities()[[0, 1, 2]].tolist() == [9.0, -1.0, 30.0]
+
+
+def _both():
+    buffers = SortedRankReplay(8, 3, 1, seed=0), RankBasedReplay(8, 3, 1, seed=0)
+    for buffer in buffers:
+        fill(buffer, 8)
+    return buffers
+
+
+def test_a_refused_checkpoint_keeps_a_pending_write_back():
+    for buffer in _both():
+        bad = buffer.state_dict()
+        bad["sampler"] = "approximate"
+        buffer.update_priorities(np.array([0, 1]), np.array([50.0, -3.0]))
+        with pytest.raises(Exception, match="approximate rank sampler"):
+            buffer.load_state_dict(bad)
+        assert buffer.priorities()[:2].tolist() == [50.0, -3.0] and buffer.max_priority == 50.0
+
+
+def test_the_callers_arrays_may_change_after_the_write_back():
+    seen = []
+    for buffer in _both():
+        batch = buffer.sample(3)
+        indices, values = batch.indices, np.array([50.0, 40.0, 30.0])
+        buffer.update_priorities(indices, values)
+        indices[:] = 5
+        values[:] = 0.0
+        seen.append(buffer.priorities().tolist())
+    assert seen[0] == seen[1]
+
+
+def test_setting_max_priority_after_a_write_back():
+    for buffer in _both():
+        buffer.update_priorities(np.array([0]), np.array([50.0]))
+        buffer.max_priority = 2.0
+        assert buffer.max_priority == 2.0
+
+
+@pytest.mark.parametrize("slots", [[0, 99], [-1, 0], [0, 8]])
+def test_slots_that_are_not_stored_are_refused_at_the_call(slots):
+    for buffer in _both():
+        before = buffer.priorities()
+        with pytest.raises(IndexError, match="slots must be stored ones, 0 to 7"):
+            buffer.update_priorities(np.array(slots), np.array([5.0, 6.0]))
+        buffer.add(np.zeros(3), np.zeros(1), 0.0, np.zeros(3), False)  # still usable
+        buffer.sample(4)
+        np.testing.assert_array_equal(buffer.priorities()[1:], before[1:])
+
+
+def test_an_empty_write_back_changes_nothing():
+    for buffer in _both():
+        before = buffer.priorities()
+        buffer.update_priorities(np.zeros(0, dtype=np.int64), np.zeros(0))
+        np.testing.assert_array_equal(buffer.priorities(), before)

@@ -105,6 +105,7 @@ class Stepper:
         self.trainer.observers.append(self._observe)
         self.trace: dict[str, Any] | None = None
         self.written: np.ndarray | None = None  # the priorities the buffer holds for the batch's slots after it
+        self.priorities_after: np.ndarray | None = None  # every stored priority after it
         self.last_return: float | None = None
         self.finished = False
         self._update_event = threading.Event()
@@ -160,9 +161,11 @@ class Stepper:
     def _observe(self, event: Any) -> None:
         if isinstance(event, UpdateTrace):
             buffer = self.trainer.buffer
+            # read here, in the training thread: the buttons' thread never touches the buffer
             written = buffer.priority[event.trace["indices"]].copy() if buffer.prioritized else None
+            after = buffer.priorities() if buffer.prioritized else None
             with self._lock:
-                self.trace, self.written = event.trace, written
+                self.trace, self.written, self.priorities_after = event.trace, written, after
             self._update_event.set()
         elif isinstance(event, EpisodeEnd):
             self.last_return = event.ret
@@ -267,8 +270,10 @@ class Stepper:
         buffer = self.trainer.buffer
         fig = Figure(figsize=(10, 3.2), dpi=90)
         ax1, ax2 = fig.subplots(1, 2)
-        if buffer.prioritized:
-            p = np.sort(buffer.priorities())[::-1]
+        with self._lock:
+            after = self.priorities_after
+        if buffer.prioritized and after is not None:
+            p = np.sort(after)[::-1]
             ax1.plot(np.arange(1, p.size + 1), p, lw=1)
             drawn = np.asarray(trace["ranks"]) if trace.get("ranks") is not None else np.array([], dtype=int)
             ax1.plot(drawn, p[np.minimum(drawn, p.size) - 1], "rx", ms=4, label="this batch")
@@ -277,7 +282,7 @@ class Stepper:
             ax1.set_ylabel("priority p now")
             ax1.set_title("priorities by rank (eq. 14 after the update)")
             ax1.legend()
-            n = buffer.size
+            n = p.size
             cdf = np.cumsum(rank_probabilities(n, buffer.alpha))
             ax2.plot(np.arange(1, n + 1), cdf, lw=1)
             if trace.get("uniforms") is not None:
