@@ -10,7 +10,9 @@ import pytest
 BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
 
 
-@pytest.mark.parametrize("script", ["sampler.py", "throughput.py", "time_to_solve.py", "tui_overhead.py"])
+@pytest.mark.parametrize(
+    "script", ["sampler.py", "throughput.py", "time_to_solve.py", "tui_overhead.py", "cold_cache.py"]
+)
 def test_benchmark_runs_quick(script):
     result = subprocess.run([sys.executable, script, "--quick"], cwd=BENCH, capture_output=True, text=True,
                             timeout=600)
@@ -18,4 +20,5 @@ def test_benchmark_runs_quick(script):
     name = script.removesuffix(".py")
     data = json.loads((BENCH / "results" / "quick" / f"{name}.json").read_text())
     assert data["machine"]["cores"] >= 1
-    assert (BENCH / "results" / "quick" / f"{name}.md").read_text().startswith(("|", "One", "Env", "dnper", "Time"))
+    table = (BENCH / "results" / "quick" / f"{name}.md").read_text()
+    assert table.startswith(("|", "One", "Env", "dnper", "Time", "Full"))
