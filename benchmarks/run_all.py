@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-SCRIPTS = ["sampler.py", "throughput.py", "time_to_solve.py", "tui_overhead.py", "cold_cache.py"]
+SCRIPTS = ["sampler.py", "throughput.py", "time_to_solve.py", "tui_overhead.py", "cold_cache.py", "rank_price.py"]
 
 
 def main() -> int:

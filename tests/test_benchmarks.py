@@ -11,7 +11,7 @@ BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
 
 
 @pytest.mark.parametrize(
-    "script", ["sampler.py", "throughput.py", "time_to_solve.py", "tui_overhead.py", "cold_cache.py"]
+    "script", ["sampler.py", "throughput.py", "time_to_solve.py", "tui_overhead.py", "cold_cache.py", "rank_price.py"]
 )
 def test_benchmark_runs_quick(script):
     result = subprocess.run([sys.executable, script, "--quick"], cwd=BENCH, capture_output=True, text=True,
