@@ -3,8 +3,8 @@ r"""Optimiser steps without the per-call bookkeeping: the same numbers, less tim
 Every update calls ``zero_grad`` and ``step`` on two Adam optimisers. On these small networks the
 arithmetic of a fused Adam step takes about 35 us, but ``Optimizer.step`` wraps it in a profiler
 record, a hook check and a regrouping of the parameters by device and dtype, and
-``Optimizer.zero_grad`` in another profiler record: about 250 us per update together, measured
-(see docs/performance.md).
+``Optimizer.zero_grad`` in another profiler record: about 90 us per optimiser per update together,
+measured before this change (docs/performance.md).
 
 `AdamStep` calls the same fused kernel that ``optimizer.step()`` ends in (``torch._fused_adam_``,
 after counting the step, as ``torch.optim.adam._fused_adam`` does for one device and dtype) on the

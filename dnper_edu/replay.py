@@ -437,7 +437,7 @@ class RankBasedReplay(SortedRankReplay):
     ``max_priority``, `priorities`, `ranks`, `probabilities` or a checkpoint. Nothing can tell
     the difference, except the clock: training calls `update_priorities` between two stretches of
     PyTorch, which push NumPy's code and data out of the CPU's caches, and writing it next to the
-    add and the draw that follow costs about half as much (``docs/performance.md``). (One thing does
+    add and the draw that follow costs less (``docs/performance.md``). (One thing does
     tell: a reference to the ``priority`` array kept from before the write-back shows it only after
     the next use. Read ``buffer.priority`` afresh, as every caller here does. Nor is the buffer for two
     threads at once: a read may write.)
