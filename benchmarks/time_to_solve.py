@@ -10,6 +10,12 @@ seeds 0-4, in one process, alternating candidates:
 
 Both are evaluated by the same function, on the same start states (dnper_edu.evaluation).
 
+The clock starts after the imports. The first training in a process pays one-time costs on top
+(torch imports ``torch._dynamo``, about 1 s, the first time a ``torch.optim`` optimiser is built), so
+before the timed seeds each candidate trains once, briefly, twice over: the difference between the
+two warm-ups is reported as that candidate's one-time cost of a fresh process, and no seed pays it
+(before, seed 0 alone did, and set the median).
+
     python benchmarks/time_to_solve.py
     python benchmarks/time_to_solve.py --quick
 """
@@ -88,6 +94,23 @@ def solve_sb3_zoo(seed: int, max_steps: int, eval_every: int) -> dict:
     return _result("SB3 TD3 (RL Zoo hyperparameters)", seed, curve)
 
 
+def warm_up_dnper() -> float:
+    """Seconds of one short dnper training (1 000 random steps, 100 updates, one evaluation)."""
+    t0 = time.perf_counter()
+    Trainer(Config(algo="dnper", total_steps=1100, eval_every=1000, checkpoint_every=0)).run()
+    return time.perf_counter() - t0
+
+
+def warm_up_sb3() -> float:
+    """Seconds of one short SB3 TD3 training (100 random steps, 100 updates)."""
+    import gymnasium as gym
+    from stable_baselines3 import TD3
+
+    t0 = time.perf_counter()
+    TD3("MlpPolicy", gym.make("Pendulum-v1"), learning_starts=100, seed=0, device="cpu", verbose=0).learn(200)
+    return time.perf_counter() - t0
+
+
 def _result(label: str, seed: int, curve: list[tuple[int, float, float]]) -> dict:
     hit = next((c for c in curve if c[1] >= THRESHOLD), None)
     return {"candidate": label, "seed": seed, "solved": hit is not None,
@@ -100,13 +123,19 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
     seeds, max_steps, eval_every = ([0], 1500, 500) if args.quick else ([0, 1, 2, 3, 4], 30_000, 1000)
-    runners = [solve_dnper]
+    runners, warm_ups = [solve_dnper], {"dnper (defaults)": warm_up_dnper}
     try:
         import stable_baselines3  # noqa: F401
 
         runners.append(solve_sb3_zoo)
+        warm_ups["SB3 TD3 (RL Zoo hyperparameters)"] = warm_up_sb3
     except ImportError:
         print("stable-baselines3 is not installed (pip install 'dnper-edu[compare]'): dnper only")
+    one_time = {}
+    for label, warm_up in warm_ups.items():
+        first, second = warm_up(), warm_up()
+        one_time[label] = first - second
+        print(f"{label}: warm-up {first:.2f} s, again {second:.2f} s", flush=True)
     results = []
     for seed in seeds:
         for run in runners:
@@ -130,12 +159,17 @@ def main() -> None:
     table = (f"Time to solve Pendulum-v1 (first deterministic 10-episode evaluation at {THRESHOLD:.0f} or better, "
              f"evaluations every {eval_every} steps, at most {max_steps} steps), seeds {seeds}:\n\n")
     table += markdown_table(["candidate", "per seed", "median (not reached counts as infinitely slow)"], rows)
+    table += ("\nOne-time cost of the first training in a fresh process (paid before the timed seeds; the "
+              "first short warm-up minus the second, candidates in this order: what torch loads once is paid "
+              "by the first): "
+              + ", ".join(f"{label} {seconds:.1f} s" for label, seconds in one_time.items()) + ".\n")
     ratio = None
     values = list(medians.values())
     if len(values) == 2 and None not in values:
         ratio = values[0] / values[1]
         table += f"\nRatio of medians, dnper / SB3 Zoo TD3: {ratio:.2f}.\n"
-    write_results("time_to_solve", {"results": results, "medians": medians, "ratio": ratio}, table, args.quick)
+    write_results("time_to_solve", {"results": results, "medians": medians, "ratio": ratio, "one_time_s": one_time},
+                  table, args.quick)
 
 
 if __name__ == "__main__":
