@@ -1,6 +1,6 @@
 """Run every benchmark (``make bench``); each writes benchmarks/results/NAME.json and NAME.md.
 
-    python benchmarks/run_all.py           # the full measurements (about 20 minutes on 2 cores)
+    python benchmarks/run_all.py           # the full measurements (about 30 minutes on 2 cores)
     python benchmarks/run_all.py --quick   # every script on a tiny budget (the test suite does this)
 """
 
