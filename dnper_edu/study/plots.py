@@ -52,6 +52,8 @@ def mean_curves(
         band: ``"ci"`` for a normal 95% interval of the mean, ``"minmax"`` for the range.
     """
     fig, ax = _axes(ax)
+    means: list[np.ndarray] = []
+    bands: list[tuple[np.ndarray, np.ndarray]] = []
     for i, (label, runs) in enumerate(curves.items()):
         runs = [(np.asarray(s), np.asarray(v)) for s, v in runs if len(s)]
         if not runs:
@@ -67,11 +69,48 @@ def mean_curves(
             lo, hi = mean - half, mean + half
         ax.plot(xs, mean, color=f"C{i}", lw=2, label=f"{label} (n={len(runs)})")
         ax.fill_between(xs, lo, hi, color=f"C{i}", alpha=0.2)
+        means.append(mean)
+        bands.append((lo, hi))
+    if means:
+        ax.set_ylim(*band_limits(np.concatenate(means), np.concatenate([b[0] for b in bands]),
+                                 np.concatenate([b[1] for b in bands])))
     ax.set_xlabel("environment step")
     ax.set_ylabel("return")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     return fig
+
+
+def band_limits(mean: np.ndarray, lo: np.ndarray, hi: np.ndarray, reach: float = 0.25) -> tuple[float, float]:
+    """The y-range of a plot of mean lines and their bands: every mean, and the bands only as far as
+    ``reach`` times the means' range beyond them (a band of a few seeds, one of them far off, would
+    otherwise squash every line into a strip), plus a margin of 5%."""
+    top, bottom = float(mean.max()), float(mean.min())
+    span = max(top - bottom, 1e-9)
+    low = max(float(lo.min()), bottom - reach * span)
+    high = min(float(hi.max()), top + reach * span)
+    margin = 0.05 * (high - low)
+    return low - margin, high + margin
+
+
+def split_far_outliers(values: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+    """``(kept, far)``: a value is *far* when the gap between it and the nearest of the rest is
+    larger than the whole range of the rest; the extremes are taken off one at a time, lowest or
+    highest, for as long as one is far. A group of values (several failed seeds) is never far: only a
+    value standing alone, like one diverged run among many, which would squash the others' scale."""
+    kept = np.sort(np.asarray(values, dtype=np.float64))
+    far: list[float] = []
+    while kept.size >= 3:
+        low_gap, high_gap = kept[1] - kept[0], kept[-1] - kept[-2]
+        if low_gap >= high_gap and low_gap > kept[-1] - kept[1]:
+            far.append(kept[0])
+            kept = kept[1:]
+        elif high_gap > low_gap and high_gap > kept[-2] - kept[0]:
+            far.append(kept[-1])
+            kept = kept[:-1]
+        else:
+            break
+    return kept, np.asarray(far)
 
 
 def _axes(ax: plt.Axes | None) -> tuple[plt.Figure, plt.Axes]:

@@ -218,14 +218,31 @@ def figure6(env_id: str, variants: dict[str, list[dict]], out: Path, order: list
 
 
 def final_returns_figure(env_id: str, variants: dict[str, list[dict]], out: Path, order: list[str]) -> Path:
-    """Each seed's final return as a point, per algorithm, with the mean and its 95% interval."""
+    """Each seed's final return as a point, per algorithm, with the mean and its 95% interval.
+
+    A run far off from all the others (`dnper_edu.study.plots.split_far_outliers`, such as one
+    diverged seed) would squash every other point into a strip: the axis is then cut at the others,
+    and the run's value (and a mean pulled off the axis by it) is written at the edge.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from .plots import split_far_outliers
+
     fig, ax = plt.subplots(figsize=(8, 3.6), layout="constrained")
     present = [v for v in order if variants.get(v)]
+    kept, far = split_far_outliers([r["final_return"] for v in present for r in variants[v]])
+    span = kept[-1] - kept[0]
+    low, high = kept[0] - 0.12 * span, kept[-1] + 0.12 * span
+
+    def at_edge(x: float, value: float, text: str, right: bool) -> None:  # a value beyond the cut axis
+        edge, marker, va = (low, "v", "bottom") if value < low else (high, "^", "top")
+        ax.plot(x, edge, marker, color="k", ms=7, clip_on=False)
+        ax.annotate(text, (x, edge), xytext=(7 if right else -7, 0), textcoords="offset points", va=va,
+                    ha="left" if right else "right", fontsize=8)
+
     for x, variant in enumerate(present):
         values = [r["final_return"] for r in variants[variant]]
         jitter = np.linspace(-0.12, 0.12, len(values))
@@ -233,13 +250,24 @@ def final_returns_figure(env_id: str, variants: dict[str, list[dict]], out: Path
         s = summarize(values)
         ax.errorbar(x + 0.3, s["mean"], yerr=[[s["mean"] - s["ci_low"]], [s["ci_high"] - s["mean"]]], fmt="k_",
                     capsize=4, ms=12)
+        if far.size:
+            for dx, value in zip(jitter, values, strict=True):
+                if value in far:
+                    at_edge(x + dx, value, f"{value:.1f}", right=False)
+            if not low <= s["mean"] <= high:
+                at_edge(x + 0.3, s["mean"], f"mean {s['mean']:.1f}", right=True)
+    title = f"{env_id}: each seed's final return; mean and 95% interval (black)"
+    if far.size:
+        ax.set_ylim(low, high)
+        runs = f"{far.size} run{'s' if far.size > 1 else ''}"
+        title += f"\naxis cut: {runs} far below or above the rest, value at the edge"
     threshold = SOLVED_THRESHOLDS.get(env_id)
     if threshold is not None:
         ax.axhline(threshold, color="gray", ls=":", lw=1, label=f"threshold {threshold:g}")
         ax.legend(loc="best", fontsize=8)
     ax.set_xticks(range(len(present)), present, rotation=20)
     ax.set_ylabel("final return (10 episodes)")
-    ax.set_title(f"{env_id}: each seed's final return; mean and 95% interval (black)", fontsize=10)
+    ax.set_title(title, fontsize=10)
     path = out / f"final_returns_{env_id}.png"
     fig.savefig(path, dpi=110)
     plt.close(fig)
