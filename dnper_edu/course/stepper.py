@@ -104,8 +104,7 @@ class Stepper:
         self.trainer.control = self.control
         self.trainer.observers.append(self._observe)
         self.trace: dict[str, Any] | None = None
-        self.written: np.ndarray | None = None  # the priorities the buffer holds for the batch's slots after it
-        self.priorities_after: np.ndarray | None = None  # every stored priority after it
+        self.priorities_after: np.ndarray | None = None  # every stored priority after the last update
         self.last_return: float | None = None
         self.finished = False
         self._update_event = threading.Event()
@@ -146,6 +145,19 @@ class Stepper:
         ])
         self.refresh()
 
+    @property
+    def written(self) -> np.ndarray | None:
+        """The priorities the buffer holds for the last batch's slots after its update (eq. 14 written
+        back, a slot drawn twice at the mean of its copies), shape ``(B,)``; ``None`` before the first
+        update or without prioritized replay."""
+        return self._snapshot()[1]
+
+    def _snapshot(self) -> tuple[dict[str, Any] | None, np.ndarray | None]:
+        """The last update's trace and its written-back priorities, read together."""
+        with self._lock:
+            trace, after = self.trace, self.priorities_after
+        return trace, None if trace is None or after is None else after[trace["indices"]]
+
     # -- the training thread ---------------------------------------------------------------------
     def _ensure_thread(self) -> None:
         if self._thread is None:
@@ -162,10 +174,9 @@ class Stepper:
         if isinstance(event, UpdateTrace):
             buffer = self.trainer.buffer
             # read here, in the training thread: the buttons' thread never touches the buffer
-            written = buffer.priority[event.trace["indices"]].copy() if buffer.prioritized else None
             after = buffer.priorities() if buffer.prioritized else None
             with self._lock:
-                self.trace, self.written, self.priorities_after = event.trace, written, after
+                self.trace, self.priorities_after = event.trace, after
             self._update_event.set()
         elif isinstance(event, EpisodeEnd):
             self.last_return = event.ret
@@ -237,8 +248,7 @@ class Stepper:
         last = "-" if self.last_return is None else f"{self.last_return:.1f}"
         self.readout.value = (f"<b>{t.config.algo}</b> {t.config.env_id} <b>{state}</b> &nbsp; step {t.step:,}, "
                               f"episode {t.episode}, last return {last}, {rate} steps/s")
-        with self._lock:
-            trace, written = self.trace, self.written
+        trace, written = self._snapshot()
         if trace is None:
             self.table.value = "<i>Press “1 update”: one update runs and its batch appears here.</i>"
             return
