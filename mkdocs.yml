@@ -40,10 +40,10 @@ exclude_docs: |
   results/**/tables_*.md
   results/**/changes.md
   results/reproduction/cells/
-  results/reproduction/rerun/cells/
+  results/reproduction/previous/cells/
 not_in_nav: |
   results/reproduction/report/report.md
-  results/reproduction/rerun/report/report.md
+  results/reproduction/previous/report/report.md
 
 hooks:
   - docs/hooks.py
