@@ -57,3 +57,19 @@ def test_final_returns_figure_with_a_far_run(tmp_path, monkeypatch) -> None:
     # the call that cuts the axis: at the others, -271.1 to 268.2, plus 12% of that range
     low, high = [a for a in limits if len(a) == 2][-1]
     assert low == pytest.approx(-271.1 - 0.12 * 539.3) and high == pytest.approx(268.2 + 0.12 * 539.3)
+
+
+def test_a_missing_dnper_run_is_named_instead_of_a_seed_count() -> None:
+    from dnper_edu.study.report import verdict_table
+
+    def runs(steps, finals):
+        return [{"threshold_step": s, "steps": 20_000, "convergence_episode": 30, "episodes": 100,
+                 "final_return": f} for s, f in zip(steps, finals, strict=True)]
+
+    # DNPER-DDPG misses the threshold on one seed of five; PPO on all: "holds" is ruled out at any
+    # number of seeds, so the table says why instead of printing a power estimate
+    variants = {"dnper": runs([4000, 5000, None, 4000, 6000], [-150.0, -140.0, -210.0, -145.0, -152.0]),
+                "ppo": runs([None] * 5, [-1200.0, -1100.0, -1300.0, -1150.0, -1250.0])}
+    text, rows = verdict_table("Pendulum-v1", variants)
+    assert "| ppo | cannot tell (1 DNPER-DDPG run without a value) |" in text
+    assert rows[0]["threshold_step_seeds_needed"] is None and rows[0]["final_return"] == "holds"

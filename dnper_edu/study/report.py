@@ -175,9 +175,14 @@ def verdict_table(env_id: str, variants: dict[str, list[dict]]) -> tuple[str, li
             row[key] = verdict(ours, theirs, higher, censor)
             text = row[key]
             if row[key] == CANNOT_TELL:
-                n = seeds_needed(ours, theirs, higher, censor)
+                missing = sum(v is None for v in ours)
+                # a DNPER-DDPG run without a value rules out "holds" at any number of seeds
+                n = None if missing else seeds_needed(ours, theirs, higher, censor)
                 row[f"{key}_seeds_needed"] = n
-                text += f" (~{n} seeds)" if n is not None else " (> 100 seeds, or no difference)"
+                if missing:
+                    text += f" ({missing} DNPER-DDPG run{'s' if missing > 1 else ''} without a value)"
+                else:
+                    text += f" (~{n} seeds)" if n is not None else " (> 100 seeds, or no difference)"
             cells.append(text)
         rows.append(row)
         lines.append(f"| {base} | " + " | ".join(cells) + " |")
@@ -185,8 +190,10 @@ def verdict_table(env_id: str, variants: dict[str, list[dict]]) -> tuple[str, li
               "strictly on the better side of the baseline's; *does not hold* when the baseline's mean is at "
               "least as good and it misses no more runs; *cannot tell* otherwise. A run that never reached the "
               "threshold (or never became stable) counts at its budget, a lower bound on its time. After "
-              "*cannot tell*: how many seeds per algorithm would separate the two at the measured difference "
-              "and spread, a bootstrap power estimate (80%; `dnper_edu.study.metrics.seeds_needed`).", ""]
+              "*cannot tell*: either how many DNPER-DDPG runs have no value (never reached the threshold, or "
+              "never became stable), which rules out *holds* at any number of seeds, or how many seeds per "
+              "algorithm would separate the two at the measured difference and spread, a bootstrap power "
+              "estimate (80%; `dnper_edu.study.metrics.seeds_needed`).", ""]
     return "\n".join(lines) + "\n", rows
 
 
