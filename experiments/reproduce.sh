@@ -2,7 +2,7 @@
 # The committed reproduction (docs/reproduction.md): every cell is a run folder under $GRID; the grid
 # resumes where it stopped if run again (finished cells have a summary.json and are skipped), and the
 # report goes to $GRID/report/. Budgets and per-environment settings: experiments/budgets.json.
-# About 5 hours with two workers on a 2-core machine (LunarLander's 35 cells are most of it).
+# About 5.5 hours with two workers on a 2-core machine (LunarLander's 35 cells are most of it).
 #
 # To continue a grid in a fresh checkout, copy the committed finished cells back first:
 #   mkdir -p runs/repro && cp -r results/reproduction/cells/* runs/repro/
