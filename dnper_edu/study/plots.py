@@ -50,6 +50,8 @@ def mean_curves(
         curves: label -> list of (steps, values) per seed.
         grid: common steps to interpolate on (default: 100 points over the shortest run).
         band: ``"ci"`` for a normal 95% interval of the mean, ``"minmax"`` for the range.
+
+    The y-axis shows every mean line, and the bands only as far as `band_limits` allows.
     """
     fig, ax = _axes(ax)
     means: list[np.ndarray] = []
