@@ -35,7 +35,7 @@ from .optim import AdamStep, zero_grad
 from .priority import dnper_priority, td_priority
 from .replay import RankBasedReplay, SortedRankReplay, UniformReplay
 from .seeding import torch_generator
-from .targets import clipped_target, soft_update, target_actions, td_error, td_target
+from .targets import Array, clipped_target, soft_update, target_actions, td_error, td_target
 
 
 @dataclass(frozen=True)
@@ -145,7 +145,8 @@ class Agent:
         self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=config.actor_lr, fused=True)
         self.critic_optimizer = torch.optim.Adam(self.critics.parameters(), lr=config.critic_lr, fused=True)
         # optimizer.zero_grad() / .step(), the same numbers without their per-call bookkeeping (optim.py);
-        # textbook = True calls the optimisers' own methods (a test shows both train alike, bit for bit)
+        # textbook = True calls the optimisers' own methods and computes eq. 10 and 14 on tensors (a test
+        # shows both paths train alike, bit for bit)
         self.textbook = False
         self._adam_steps = {id(o): AdamStep(o) for o in (self.actor_optimizer, self.critic_optimizer)}
         self._actor_params = list(self.actor.parameters())
@@ -156,7 +157,7 @@ class Agent:
         self._online_params = [*self.actor.parameters(), *self.critics.parameters()]
         self.generator = torch_generator(config.seed, "target_noise")  # target-policy noise of eq. 8-9
         self.n_updates = 0
-        self.priority_fn: Callable[[torch.Tensor, torch.Tensor], torch.Tensor] | None = {
+        self.priority_fn: Callable[[Array, Array], Array] | None = {
             None: None,
             "td": lambda delta, reward: td_priority(delta, config.priority_eps),
             "dnper": lambda delta, reward: dnper_priority(delta, reward, config.priority_eps),
@@ -205,11 +206,15 @@ class Agent:
 
         priority = None
         if self.priority_fn is not None:
-            with torch.no_grad():
-                delta = td_error(y_i, q.detach())  # eq. (10)
-                priority = self.priority_fn(delta, batch.reward)  # eq. (14) or |delta| + eps
+            if self.textbook:
+                with torch.no_grad():
+                    delta = td_error(y_i, q.detach())  # eq. (10)
+                    priority = self.priority_fn(delta, batch.reward).numpy()  # eq. (14) or |delta| + eps
+            else:  # the same functions on NumPy views of the same tensors: the same float32 numbers
+                delta = td_error(y_i.numpy(), q.detach().numpy())
+                priority = self.priority_fn(delta, batch.reward.numpy())
             try:
-                buffer.update_priorities(batch.indices, priority.numpy())
+                buffer.update_priorities(batch.indices, priority)
             except FloatingPointError:
                 raise NumericalError(f"priority became NaN or infinite at update {self.n_updates + 1}") from None
 
@@ -264,7 +269,7 @@ class Agent:
             "q1": q[0].numpy().copy(),
             "q2": q[1].numpy().copy() if two else None,
             "delta": delta.numpy().copy(),
-            "priority": None if priority is None else priority.numpy().copy(),
+            "priority": None if priority is None else priority.copy(),
             "critic_loss": losses["critic_loss"],
             "actor_loss": None if losses.get("actor_loss") is None else losses["actor_loss"].item(),
         }

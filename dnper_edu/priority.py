@@ -16,15 +16,16 @@ r"""Priorities of stored transitions: how important is it to replay sample $j$?
   uses the *order* of the priorities, so negative values are harmless; but the same fact means
   $\varepsilon$ has no effect at all there (adding a constant never changes an order).
 
-Both return shape ``(B,)`` with no gradient.
+Both return shape ``(B,)`` with no gradient, of their inputs' type: tensors or NumPy arrays (training
+passes NumPy views, see `dnper_edu.targets.td_error`).
 """
 
 from __future__ import annotations
 
-import torch
+from .targets import Array
 
 
-def td_priority(delta: torch.Tensor, eps: float) -> torch.Tensor:
+def td_priority(delta: Array, eps: float) -> Array:
     r"""PER-DDPG priority $p_j = \delta_j + \varepsilon$ with $\delta_j \ge 0$ (eq. 10 / |eq. 7|).
 
     Args:
@@ -35,7 +36,7 @@ def td_priority(delta: torch.Tensor, eps: float) -> torch.Tensor:
     return delta + eps
 
 
-def dnper_priority(delta: torch.Tensor, reward: torch.Tensor, eps: float) -> torch.Tensor:
+def dnper_priority(delta: Array, reward: Array, eps: float) -> Array:
     r"""DNPER-DDPG priority, eq. (14): $p = \delta_t + r + \varepsilon$.
 
     Args:

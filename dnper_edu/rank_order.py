@@ -187,7 +187,7 @@ class RankOrder:
             return pending[0]
         if len(pending) == 2 and pending[1][0].shape[0] == 1:  # a batch written back, then one add
             (slots, old), (added, added_old) = pending
-            if (slots == added[0]).any():  # the added slot was in the batch: its first old priority stays
+            if added[0] in slots:  # the added slot was in the batch: its first old priority stays
                 return slots, old
             return np.concatenate((slots, added)), np.concatenate((old, added_old))
         slots = np.concatenate([s for s, _ in pending])
@@ -200,11 +200,14 @@ class RankOrder:
         return slots[first], old[first]
 
     def _find_in_base(self, old_key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Where these (old) keys sit in the base, sorted, and the keys found (a slot that was not
-        stored at the fold has no base entry)."""
+        """Where these (old) keys sit in the base, sorted, and the keys found. A slot that was not
+        stored at the fold has no base entry: the base holds slots ``0 .. nb - 1``, the ones stored then,
+        and every other slot's old key is that of a slot stored since (each is in the base, exactly)."""
         base, nb = self._base, self._base.shape[0]
         if nb == 0 or old_key.shape[0] == 0:
             return _EMPTY_INT, old_key[:0]
+        if self.size > nb:  # slots nb.. were filled after the fold (a ring fills in order): no base entry
+            old_key = old_key[old_key.imag < nb]
         old_key = np.sort(old_key)  # sorted keys: the binary searches share their first steps
         if self._drawn is not None and nb > self.direct_max:
             # in a large base a binary search is mostly cache misses: the keys of the last batch are
@@ -217,9 +220,6 @@ class RankOrder:
                 at[~hit] = base.searchsorted(old_key[~hit])
         else:
             at = base.searchsorted(old_key)
-        found = base[np.minimum(at, nb - 1)] == old_key
-        if not found.all():
-            at, old_key = at[found], old_key[found]
         return at, old_key
 
     def _fold(self, changes: np.ndarray, holes: np.ndarray) -> None:

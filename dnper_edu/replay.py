@@ -41,6 +41,7 @@ Two samplers draw exactly the same batches:
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -310,7 +311,7 @@ class SortedRankReplay(UniformReplay):
         """Store a transition at the maximum priority (strictly first); returns its slot."""
         slot = super().add(obs, action, reward, next_obs, terminated)
         old = self.priority[slot]  # the overwritten transition's, when the ring is full
-        self.max_priority = float(np.nextafter(self.max_priority, np.inf))
+        self.max_priority = math.nextafter(self.max_priority, math.inf)  # = np.nextafter, on a Python float
         self.priority[slot] = self.max_priority
         self._written(np.array([slot]), np.array([old]))
         return slot
@@ -326,7 +327,7 @@ class SortedRankReplay(UniformReplay):
         rank_index = self._ranks_of(cum, u)  # = stratified_ranks(cum, batch_size, rng)
         self.last_uniforms = u
         ranks = rank_index + 1
-        probabilities = rank_probabilities(n, self.alpha, ranks, normaliser=cum[-1])  # eq. (12)
+        probabilities = self._probabilities_of(ranks, cum)  # eq. (12)
         weights = importance_weights(probabilities, n, beta)  # eq. (13)
         indices = self._slots_at(rank_index)
         self.last_weights, self.last_ranks, self.last_probabilities = weights, ranks, probabilities
@@ -375,6 +376,10 @@ class SortedRankReplay(UniformReplay):
 
     def _ranks_of(self, cumulative: np.ndarray, u: np.ndarray) -> np.ndarray:
         return inverse_cdf(cumulative, u)
+
+    def _probabilities_of(self, ranks: np.ndarray, cumulative: np.ndarray) -> np.ndarray:
+        """$P$ of eq. (12) for the drawn (1-based) ranks, among the ``cumulative.shape[0]`` stored."""
+        return rank_probabilities(cumulative.shape[0], self.alpha, ranks, normaliser=cumulative[-1])
 
     # -- the order over ranks: what the fast sampler replaces ---------------------------------
     def sorted_slots(self) -> np.ndarray:
@@ -453,6 +458,7 @@ class RankBasedReplay(SortedRankReplay):
         self._order = RankOrder(self._priority)
         self.inverse_cdf_min = 2**16  # from this capacity on, a full buffer draws through InverseCDF
         self._inverse_cdf: InverseCDF | None = None
+        self._full_probabilities: np.ndarray | None = None  # P of every rank in a full buffer
 
     # every read of the priorities stores a pending write-back first
     @property
@@ -496,6 +502,17 @@ class RankBasedReplay(SortedRankReplay):
     def set_alpha(self, alpha: float) -> None:
         super().set_alpha(alpha)
         self._inverse_cdf = None
+        self._full_probabilities = None
+
+    def _probabilities_of(self, ranks: np.ndarray, cumulative: np.ndarray) -> np.ndarray:
+        """`rank_probabilities` of the drawn ranks; in a full buffer, read from a table of all of them
+        (built once by `rank_probabilities` itself: the same numbers, one NumPy call per batch instead of three)."""
+        n = cumulative.shape[0]
+        if n != self.capacity:
+            return super()._probabilities_of(ranks, cumulative)
+        if self._full_probabilities is None:
+            self._full_probabilities = super()._probabilities_of(np.arange(1, n + 1), cumulative)
+        return self._full_probabilities[ranks - 1]
 
     def _ranks_of(self, cumulative: np.ndarray, u: np.ndarray) -> np.ndarray:
         """`inverse_cdf`; in a full buffer of at least ``inverse_cdf_min`` slots, through a table."""

@@ -18,8 +18,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numpy as np
 import torch
 from torch import nn
+
+Array = torch.Tensor | np.ndarray
+"""A tensor or a NumPy array: `td_error` computes the same numbers on either."""
 
 
 def _check_per_sample(name: str, x: torch.Tensor, batch: int) -> None:
@@ -111,7 +115,7 @@ def clipped_target(y: torch.Tensor) -> torch.Tensor:
     return y.min(dim=0).values
 
 
-def td_error(y: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
+def td_error(y: Array, q: Array) -> Array:
     r"""The summed absolute TD error of eq. (10):
 
     $$
@@ -126,11 +130,15 @@ def td_error(y: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
         y: targets $y_i$, shape ``(K, B)``.
         q: current estimates $Q_i(s_t, a_t)$, shape ``(K, B)``.
 
+    Both may be tensors or NumPy arrays (the same float32 numbers either way: a subtraction, an
+    absolute value and a sum of $K$ terms are exact IEEE operations in both). Training passes NumPy
+    views of the tensors, which costs less than four small PyTorch calls (``docs/performance.md``).
+
     Returns:
-        $\delta_t$, shape ``(B,)``.
+        $\delta_t$, shape ``(B,)``, of the inputs' type.
     """
     assert y.shape == q.shape and y.ndim == 2, f"y and q must both be (K, B): {tuple(y.shape)} vs {tuple(q.shape)}"
-    return (y - q).abs().sum(dim=0)
+    return abs(y - q).sum(0)
 
 
 @torch.no_grad()

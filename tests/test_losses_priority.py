@@ -43,3 +43,22 @@ def test_td_priority():
     torch.testing.assert_close(td_priority(T([0.0, 2.0]), 1e-3), T([1e-3, 2.001]))
     with pytest.raises(AssertionError):
         dnper_priority(T([1.0, 2.0]), T([[1.0], [2.0]]), 0.0)
+
+
+def test_eq10_and_eq14_on_numpy_views_are_the_tensors_numbers_bit_for_bit():
+    """Training computes eq. 10 and 14 on NumPy views of the tensors: the same float32 bits."""
+    from dnper_edu.targets import td_error
+
+    gen = torch.Generator().manual_seed(3)
+    y, q = torch.randn(2, 257, generator=gen) * 40, torch.randn(2, 257, generator=gen) * 40
+    reward = torch.randn(257, generator=gen) * 7
+    for eps in (1e-6, 0.01, 0.0):
+        as_tensors = dnper_priority(td_error(y, q), reward, eps)
+        on_views = dnper_priority(td_error(y.numpy(), q.numpy()), reward.numpy(), eps)
+        assert on_views.dtype == as_tensors.numpy().dtype == "float32"
+        assert (on_views.view("uint32") == as_tensors.numpy().view("uint32")).all()
+        assert (td_priority(td_error(y[:1].numpy(), q[:1].numpy()), eps).view("uint32")
+                == td_priority(td_error(y[:1], q[:1]), eps).numpy().view("uint32")).all()
+    # the check can fail: a float64 computation is a different number
+    wrong = dnper_priority(td_error(y.double().numpy(), q.double().numpy()), reward.double().numpy(), 1e-6)
+    assert not (wrong.astype("float32") == dnper_priority(td_error(y, q), reward, 1e-6).numpy()).all()

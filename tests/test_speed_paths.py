@@ -31,7 +31,7 @@ def train_run(tmp_path, name, textbook, **changes):
     return tmp_path / name
 
 
-@pytest.mark.parametrize("algo", ["dnper", "td3"])
+@pytest.mark.parametrize("algo", ["dnper", "per-ddpg", "td3"])
 def test_a_run_is_bit_identical_on_the_fast_and_the_textbook_path(tmp_path, algo):
     fast, textbook = train_run(tmp_path, "fast", False, algo=algo), train_run(tmp_path, "textbook", True, algo=algo)
     for name in ("episodes", "updates", "eval"):
