@@ -435,7 +435,9 @@ class RankBasedReplay(SortedRankReplay):
 
     A `dnper_edu.rank_order.RankOrder` keeps the exact order of the priorities up to date from the
     slots written since the last batch (the new transition, the 64 written back), so a batch costs
-    about $O(\sqrt{S})$ instead of $O(S \log S)$. Same arguments as `SortedRankReplay`.
+    about $O(\sqrt{S})$ instead of $O(S \log S)$. Same arguments as `SortedRankReplay`. A full buffer
+    reads $P$ of eq. (12) from a table of every rank, built once by `rank_probabilities` (the same
+    numbers as computing them per batch; a test compares them).
 
     `update_priorities` checks the write-back at once (a NaN is refused by that call) but stores it
     when the buffer is next used: the next `add`, `sample`, or any read of ``priority``,
