@@ -95,7 +95,8 @@ class RankOrder:
     # -- telling the index what changed ----------------------------------------------------------
     def changed(self, slots: np.ndarray, old_priorities: np.ndarray, size: int) -> None:
         """``slots`` (distinct, an int array) now hold new priorities; ``old_priorities`` (same shape)
-        are the ones they held before; ``size`` is the number of stored slots $S$ now."""
+        are the ones they held before; ``size`` is the number of stored slots $S$ now. The stored slots
+        are always ``0 .. size - 1``, as in a ring buffer that fills its slots in order."""
         self._pending.append((slots, old_priorities))
         self.size = size
         if len(self._pending) > 1024:  # many adds and no batch yet: merge them now
