@@ -16,8 +16,8 @@ r"""Priorities of stored transitions: how important is it to replay sample $j$?
   uses the *order* of the priorities, so negative values are harmless; but the same fact means
   $\varepsilon$ has no effect at all there (adding a constant never changes an order).
 
-Both return shape ``(B,)`` with no gradient, of their inputs' type: tensors or NumPy arrays (training
-passes NumPy views, see `dnper_edu.targets.td_error`).
+Both return shape ``(B,)``, of their inputs' type: tensors or NumPy arrays (training passes NumPy
+views of tensors computed without gradients, see `dnper_edu.targets.td_error`).
 """
 
 from __future__ import annotations

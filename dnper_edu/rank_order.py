@@ -201,9 +201,10 @@ class RankOrder:
         return slots[first], old[first]
 
     def _find_in_base(self, old_key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Where these (old) keys sit in the base, sorted, and the keys found. A slot that was not
-        stored at the fold has no base entry: the base holds slots ``0 .. nb - 1``, the ones stored then,
-        and every other slot's old key is that of a slot stored since (each is in the base, exactly)."""
+        """Where these (old) keys sit in the base, sorted, and the keys found. The base holds slots
+        ``0 .. nb - 1``, the ones stored at the fold (a ring fills its slots in order), so a slot from
+        ``nb`` on, filled since, has no base entry and is dropped before the search; every other old
+        key is in the base, exactly."""
         base, nb = self._base, self._base.shape[0]
         if nb == 0 or old_key.shape[0] == 0:
             return _EMPTY_INT, old_key[:0]

@@ -508,7 +508,8 @@ class RankBasedReplay(SortedRankReplay):
 
     def _probabilities_of(self, ranks: np.ndarray, cumulative: np.ndarray) -> np.ndarray:
         """`rank_probabilities` of the drawn ranks; in a full buffer, read from a table of all of them
-        (built once by `rank_probabilities` itself: the same numbers, one NumPy call per batch instead of three)."""
+        (built once by `rank_probabilities` itself: the same numbers, two small NumPy operations per batch instead
+        of three)."""
         n = cumulative.shape[0]
         if n != self.capacity:
             return super()._probabilities_of(ranks, cumulative)
