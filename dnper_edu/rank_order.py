@@ -22,7 +22,8 @@ is part of it), so "where is this key" always has one answer.
 * the *base*: the keys of every stored slot at the last *fold*, sorted; an entry whose slot's
   priority changed since is stale (a *hole*), but stays where it is so that the base stays sorted;
 * the *changes*: the current keys of the slots whose priority changed since the fold, sorted, each
-  with $\ell_i$, the number of *live* base entries with a smaller key.
+  with $b_i$, the number of base entries (holes included) with a smaller key, and so
+  $\ell_i = b_i - \#\{\text{holes before } b_i\}$ *live* base entries before it.
 
 The true order is the merge of the base's live entries with the changes: change $i$ (0-based, in key
 order) has $i$ changes and $\ell_i$ live base entries before it, so its place in the merged order is
@@ -31,23 +32,26 @@ $$
 m_i = i + \ell_i .
 $$
 
-(When a base entry becomes a hole, every change with a larger key loses one from its $\ell_i$.)
-
 A drawn 0-based rank $r$ is either some $m_i$ (the slot of change $i$), or the $v$-th live base
 entry with $v = r - \#\{i : m_i < r\}$, found by skipping the holes before it. Both are binary
 searches over small arrays.
 
-**Folding.** Merging the changes into the base's live entries is one linear pass (no sort). For
-a small buffer (up to `RankOrder.direct_max` slots) that pass is cheaper than keeping two lists, so
-the index folds at every batch and the base is always the whole order. For a large one it folds when
-there are more than about $3\sqrt{S}$ changes: the work per batch is then about $O(\sqrt{S})$
-instead of $O(S \log S)$ (``benchmarks/sampler.py`` measures both).
+**Folding.** When there are more than about $3\sqrt{S}$ changes, they are merged into the base's
+live entries in one linear pass (no sort), and the lists start afresh. A batch then costs about
+$O(\sqrt{S})$ instead of $O(S \log S)$ (``benchmarks/sampler.py`` measures both).
+
+**Why compiled loops.** Each step is a few loops over a few hundred numbers, written below as plain
+Python and compiled by [Numba](https://numba.pydata.org) (`@njit`). In NumPy the same work took
+about 50 small array operations per batch, each a few microseconds inside training, and a full
+rewrite of the base at every batch, which pushed PyTorch's own data out of the CPU's caches
+(``docs/performance.md`` measures both). Compiled, a batch is three calls that read and write only
+the entries they need.
 
 A worked example: four stored slots with priorities $p = (5, 1, 3, 2)$ at the fold.
 
 * base, as (slot: key) in key order: $0{:}\,{-5},\ 2{:}\,{-3},\ 3{:}\,{-2},\ 1{:}\,{-1}$. Then slot 3
   gets $p_3 = 4$: its base entry (index 2) becomes a hole, and it joins the changes with key $-4$;
-  one live base entry (slot 0) has a smaller key, so $\ell = 1$ and $m = 0 + 1 = 1$.
+  one base entry (slot 0) has a smaller key, so $b = 1$, $\ell = 1$ and $m = 0 + 1 = 1$.
 * rank index 1 is $m_0$: slot 3 (rank 2). Rank index 2 is not a change: $v = 2 - 1 = 1$, the
   second live base entry, skipping the hole: slot 2. Rank index 3: $v = 2$, slot 1. The merged
   order is $[0, 3, 2, 1]$: the priorities $(5, 1, 3, 4)$ sorted.
@@ -61,193 +65,310 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
+
+# The loops below are compiled by Numba (machine code, cached in __pycache__ after the first use):
+# each public call is one compiled call, and it touches only the entries it needs.
+
+
+@njit(cache=True, inline="always")
+def _before(a: complex, b: complex) -> bool:
+    """Key ``a`` comes before key ``b``: a smaller real part, or the same and a smaller imaginary part."""
+    return a.real < b.real or (a.real == b.real and a.imag < b.imag)
+
+
+@njit(cache=True)
+def _count_before(keys: np.ndarray, n: int, key: complex) -> int:
+    """How many of the sorted ``keys[:n]`` come before ``key`` (a binary search)."""
+    lo, hi = 0, n
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if _before(keys[mid], key):
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@njit(cache=True)
+def _count_before_each(keys: np.ndarray, n: int, queries: np.ndarray, out: np.ndarray) -> None:
+    """`_count_before` for every query at once, one level of the binary search at a time: the reads of
+    one level do not wait for each other, so the CPU fetches them from memory together."""
+    out[:] = 0
+    while n > 1:
+        half = n >> 1
+        for q in range(queries.shape[0]):
+            if _before(keys[out[q] + half - 1], queries[q]):
+                out[q] += half
+        n -= half
+    if n == 1:
+        for q in range(queries.shape[0]):
+            if _before(keys[out[q]], queries[q]):
+                out[q] += 1
+
+
+@njit(cache=True)
+def _change(base, changes, below, holes, is_change, counts, drawn_key, drawn_at, slots, values, priority,
+            store) -> tuple[int, float]:
+    """Bring new priorities into the two lists. ``slots`` are distinct. With ``store``, ``values`` are
+    their new priorities, written into ``priority`` here; without, ``priority[slots]`` holds the new
+    ones already and ``values`` are the old ones. Returns the number of changes and the largest new
+    priority. ``counts`` = (base size, changes, holes, drawn)."""
+    nb, nc, nh, nd = counts[0], counts[1], counts[2], counts[3]
+    m = slots.shape[0]
+    new_key = np.empty(m, dtype=np.complex128)  # the slots' new keys, sorted
+    new_hole = np.empty(m, dtype=np.int64)  # base positions of their old keys, sorted
+    largest = -np.inf
+    h = 0
+    for t in range(m):
+        s = slots[t]
+        if store:
+            old = priority[s]
+            priority[s] = values[t]
+        else:
+            old = values[t]
+        largest = max(largest, priority[s])
+        key = complex(-priority[s], s)
+        i = t
+        while i > 0 and _before(key, new_key[i - 1]):  # insertion sort: a batch is small
+            new_key[i] = new_key[i - 1]
+            i -= 1
+        new_key[i] = key
+        if is_change[s] or s >= nb:  # no live base entry: a change already, or a slot filled since the fold
+            continue
+        key = complex(-old, s)
+        q = _count_before(drawn_key, nd, key)  # a slot of the last batch is where its draw found it
+        found = q < nd and drawn_key[q] == key and drawn_at[q] >= 0
+        at = drawn_at[q] if found else _count_before(base, nb, key)
+        i = h
+        while i > 0 and new_hole[i - 1] > at:
+            new_hole[i] = new_hole[i - 1]
+            i -= 1
+        new_hole[i] = at
+        h += 1
+    # 1. the new holes join the holes (both sorted: one merge, from the back)
+    i, j, o = nh - 1, h - 1, nh + h - 1
+    while j >= 0:
+        if i >= 0 and holes[i] > new_hole[j]:
+            holes[o] = holes[i]
+            i -= 1
+        else:
+            holes[o] = new_hole[j]
+            j -= 1
+        o -= 1
+    nh += h
+    # 2. slots that were changes already leave the changes list ...
+    for t in range(m):
+        is_change[slots[t]] = False
+    o = 0
+    for i in range(nc):
+        if is_change[int(changes[i].imag)]:
+            changes[o] = changes[i]
+            below[o] = below[i]
+            o += 1
+    nc = o
+    # 3. ... and every slot joins it with its new key (one merge, from the back)
+    for t in range(m):
+        is_change[slots[t]] = True
+    new_below = np.empty(m, dtype=np.int64)  # base entries before each new key (holes included)
+    _count_before_each(base, nb, new_key, new_below)
+    i, j, o = nc - 1, m - 1, nc + m - 1
+    while j >= 0:
+        if i >= 0 and _before(new_key[j], changes[i]):
+            changes[o] = changes[i]
+            below[o] = below[i]
+            i -= 1
+        else:
+            changes[o] = new_key[j]
+            below[o] = new_below[j]
+            j -= 1
+        o -= 1
+    nc += m
+    counts[1], counts[2] = nc, nh
+    return nc, largest
+
+
+@njit(cache=True)
+def _change_one(base, changes, below, holes, is_change, counts, drawn_key, drawn_at, slot, value,
+                priority) -> tuple[int, float]:
+    """`_change` storing one new priority (a new transition's)."""
+    slots = np.full(1, slot, dtype=np.int64)
+    values = np.full(1, value, dtype=np.float64)
+    return _change(base, changes, below, holes, is_change, counts, drawn_key, drawn_at, slots, values, priority, True)
+
+
+@njit(cache=True)
+def _fold(base, out, changes, below, holes, is_change, counts) -> None:
+    """Merge the changes into the base's live entries, into ``out``: one pass, copying the stretches
+    between holes and insertion points."""
+    nb, nc, nh = counts[0], counts[1], counts[2]
+    i = o = hp = c = 0
+    while True:
+        stop = nb
+        if hp < nh and holes[hp] < stop:
+            stop = holes[hp]
+        if c < nc and below[c] < stop:
+            stop = below[c]
+        n = stop - i
+        out[o:o + n] = base[i:stop]
+        o += n
+        i = stop
+        while c < nc and below[c] == i:  # change c goes just before base entry below[c]
+            out[o] = changes[c]
+            is_change[int(changes[c].imag)] = False
+            o += 1
+            c += 1
+        if i == nb:
+            break
+        if hp < nh and holes[hp] == i:
+            hp += 1
+            i += 1
+    counts[0], counts[1], counts[2], counts[3] = o, 0, 0, 0
+
+
+@njit(cache=True)
+def _slots_at(base, changes, below, holes, counts, rank_index, slots, drawn_key, drawn_at) -> None:
+    """The slots at 0-based ranks ``rank_index`` in the merge of the base's live entries and the changes."""
+    nb, nc, nh = counts[0], counts[1], counts[2]
+    size = nb - nh + nc
+    merged = np.empty(nc, dtype=np.int64)  # m_i = i + l_i, with l_i the live base entries before change i
+    hp = 0
+    for i in range(nc):
+        while hp < nh and holes[hp] < below[i]:
+            hp += 1
+        merged[i] = i + below[i] - hp
+    record = rank_index.shape[0] <= drawn_key.shape[0]
+    for t in range(rank_index.shape[0]):
+        r = rank_index[t]
+        if r < 0 or r >= size:
+            raise IndexError("rank index out of range: 0 to S - 1 are stored")
+        lo, hi = 0, nc  # j = changes ranked before r
+        while lo < hi:
+            mid = (lo + hi) >> 1
+            if merged[mid] < r:
+                lo = mid + 1
+            else:
+                hi = mid
+        if lo < nc and merged[lo] == r:
+            key, at = changes[lo], -1
+        else:
+            v = r - lo  # the v-th live base entry sits after the holes before it
+            a, b = 0, nh
+            while a < b:
+                mid = (a + b) >> 1
+                if holes[mid] - mid <= v:
+                    a = mid + 1
+                else:
+                    b = mid
+            at = v + a
+            key = base[at]
+        slots[t] = int(key.imag)
+        if record:
+            if t and _before(key, drawn_key[t - 1]):  # ranks not in order: keep no record
+                record = False
+            drawn_key[t], drawn_at[t] = key, at
+    counts[3] = rank_index.shape[0] if record else 0
 
 
 class RankOrder:
     r"""The exact order of ``priority[:size]`` by key $(-p_j, j)$, updated incrementally.
 
     Args:
-        priority: the buffer's priority of every slot, shape ``(capacity,)``. The index reads it (never
-            writes it): the buffer writes new priorities there, then calls `changed`.
-        fold_factor: with more than `direct_max` stored, the changes are folded into the base when
-            there are more than ``fold_factor * sqrt(S)`` of them. Only speed depends on it.
-        direct_max: up to this many stored slots, fold at every batch.
+        priority: the buffer's priority of every slot, shape ``(capacity,)``. Either the buffer writes
+            new priorities there and calls `changed`, or it hands them to `assign`, which writes them.
+        fold_factor: the changes are folded into the base when there are more than
+            ``fold_factor * sqrt(S)`` of them. Only speed depends on it.
     """
 
-    def __init__(self, priority: np.ndarray, fold_factor: float = 3.0, direct_max: int = 32_768) -> None:
+    def __init__(self, priority: np.ndarray, fold_factor: float = 3.0) -> None:
         assert priority.ndim == 1 and priority.dtype == np.float64, "priority must be a float64 array (capacity,)"
         self.priority = priority
-        self.capacity = priority.shape[0]
+        self.capacity = capacity = priority.shape[0]
         self.fold_factor = float(fold_factor)
-        self.direct_max = int(direct_max)
         self.size = 0
-        # the base: keys at the last fold, sorted, at the start of one buffer that every fold rewrites
-        self._buffer = np.zeros(self.capacity, dtype=np.complex128)
-        self._base = self._buffer[:0]
-        self._is_change = np.zeros(self.capacity, dtype=bool)
-        self._pending: list[tuple[np.ndarray, np.ndarray]] = []  # (slots, old priorities) not yet merged
-        self._set_base(self._base)
+        # the base lives in one of two buffers; a fold writes the merged order into the other one
+        self._buffers = (np.zeros(capacity, dtype=np.complex128), np.zeros(capacity, dtype=np.complex128))
+        self._which = 0
+        self._changes = np.zeros(capacity, dtype=np.complex128)  # current keys of the changes, sorted
+        self._below = np.zeros(capacity, dtype=np.int64)  # base entries (holes too) before each change
+        self._holes = np.zeros(capacity, dtype=np.int64)  # base positions of stale entries, sorted
+        self._is_change = np.zeros(capacity, dtype=np.bool_)
+        self._counts = np.zeros(4, dtype=np.int64)  # base size, changes, holes, recorded draws
+        self._drawn_key = np.zeros(min(capacity, 4096), dtype=np.complex128)  # the last batch's keys ...
+        self._drawn_at = np.zeros(min(capacity, 4096), dtype=np.int64)  # ... and base positions (-1: a change)
 
     def key(self, slots: np.ndarray, priorities: np.ndarray) -> np.ndarray:
         r"""The sort key $-p_j + j\,i$ of each slot (complex numbers sort by real part, then imaginary)."""
         return slots * 1j - priorities
 
+    @property
+    def base(self) -> np.ndarray:
+        """The base: every key at the last fold, sorted (stale ones included)."""
+        return self._buffers[self._which][: self._counts[0]]
+
+    @property
+    def changes(self) -> np.ndarray:
+        """The current keys of the slots changed since the fold, sorted."""
+        return self._changes[: self._counts[1]]
+
+    @property
+    def holes(self) -> np.ndarray:
+        """The base positions of stale entries, sorted."""
+        return self._holes[: self._counts[2]]
+
     # -- telling the index what changed ----------------------------------------------------------
     def changed(self, slots: np.ndarray, old_priorities: np.ndarray, size: int) -> None:
-        """``slots`` (distinct, an int array) now hold new priorities; ``old_priorities`` (same shape)
-        are the ones they held before; ``size`` is the number of stored slots $S$ now. The stored slots
-        are always ``0 .. size - 1``, as in a ring buffer that fills its slots in order."""
-        self._pending.append((slots, old_priorities))
+        """``slots`` (distinct, an int64 array) now hold new priorities; ``old_priorities`` (float64,
+        same shape) are the ones they held before; ``size`` is the number of stored slots $S$ now. The
+        stored slots are always ``0 .. size - 1``, as in a ring buffer that fills its slots in order."""
+        self._after(size, *_change(*self._lists(), slots, old_priorities, self.priority, False))
+
+    def assign(self, slots: np.ndarray, priorities: np.ndarray, size: int) -> float:
+        """Store new ``priorities`` (float64) for ``slots`` (distinct, int64) in the priority array, and
+        bring them into the order (`changed`, with the old priorities read as they are overwritten).
+        Returns the largest of ``priorities``."""
+        return self._after(size, *_change(*self._lists(), slots, priorities, self.priority, True))
+
+    def assign_one(self, slot: int, priority: float, size: int) -> None:
+        """`assign` for one slot."""
+        self._after(size, *_change_one(*self._lists(), slot, priority, self.priority))
+
+    def _lists(self) -> tuple[np.ndarray, ...]:
+        return (self._buffers[self._which], self._changes, self._below, self._holes, self._is_change,
+                self._counts, self._drawn_key, self._drawn_at)
+
+    def _after(self, size: int, n_changes: int, largest: float) -> float:
         self.size = size
-        if len(self._pending) > 1024:  # many adds and no batch yet: merge them now
-            self._sync()
+        if n_changes > self.fold_factor * math.sqrt(size):
+            self._fold()
+        return largest
 
     def rebuild(self, size: int) -> None:
         """Sort everything afresh (after loading a checkpoint): the base is then the whole order."""
         self.size = int(size)
-        self._pending = []
         self._is_change[:] = False
-        base = self._buffer[: self.size]
-        base[:] = np.sort(self.key(np.arange(self.size), self.priority[: self.size]))
-        self._set_base(base)
+        base = self._buffers[self._which]
+        base[: self.size] = np.sort(self.key(np.arange(self.size), self.priority[: self.size]))
+        self._counts[:] = (self.size, 0, 0, 0)
 
     # -- answering ------------------------------------------------------------------------------
     def slots_at(self, rank_index: np.ndarray) -> np.ndarray:
         """The slots at 0-based ranks ``rank_index`` (rank 1 is index 0) under the current priorities."""
-        self._sync()
-        r = rank_index
-        nc, nb = self._changes.shape[0], self._base.shape[0]
-        if nc == 0:  # the base is the whole order
-            self._drawn = (self._base[r], r)
-            return self._drawn[0].imag.astype(np.int64)
-        if nb == 0:
-            return self._changes[r].imag.astype(np.int64)
-        merged = np.arange(nc) + self._live_before  # m_i
-        j = merged.searchsorted(r)  # changes ranked before r
-        jc = np.minimum(j, nc - 1)
-        is_change = merged[jc] == r
-        v = r - j  # the v-th live base entry ...
-        t = v + self._holes_shift.searchsorted(v, side="right")  # ... sits after the holes before it
-        t = np.minimum(t, nb - 1)
-        from_base = self._base[t]
-        self._drawn = (from_base, t)  # where these keys sit in the base (rows drawn from the changes never match)
-        return np.where(is_change, self._changes[jc], from_base).imag.astype(np.int64)
+        slots = np.empty(rank_index.shape[0], dtype=np.int64)
+        _slots_at(self._buffers[self._which], self._changes, self._below, self._holes, self._counts,
+                  rank_index, slots, self._drawn_key, self._drawn_at)
+        return slots
 
     def order(self) -> np.ndarray:
         """Every stored slot from rank 1 to rank $S$ (folds the changes in first)."""
-        self._sync(fold=True)
-        return self._base.imag.astype(np.int64)
+        if self._counts[1] or self._counts[2]:
+            self._fold()
+        return self.base.imag.astype(np.int64)
 
-    # -- keeping the two lists ------------------------------------------------------------------
-    def _sync(self, fold: bool = False) -> None:
-        """Bring the pending changes in: into the changes list, or straight into the base."""
-        if not self._pending:
-            if fold and self._changes.shape[0]:
-                self._fold(self._changes, self._holes)
-            return
-        slots, old = self._take_pending()
-        old_key = self.key(slots, old)
-        new_key = np.sort(self.key(slots, self.priority[slots]))
-        changes, live_before = self._changes, self._live_before
-        # 1. slots that were already changes leave that list (they come back with their new key)
-        if changes.shape[0]:
-            again = self._is_change[slots]
-            if again.any():
-                keep = np.ones(changes.shape[0], dtype=bool)
-                keep[changes.searchsorted(old_key[again])] = False
-                changes, live_before = changes[keep], live_before[keep]
-                old_key = old_key[~again]
-        # 2. the other slots' base entries, found by their old key, become holes
-        new_holes, hole_keys = self._find_in_base(old_key)
-        holes = self._holes
-        if new_holes.shape[0]:
-            holes = _merge_sorted(holes, new_holes) if holes.shape[0] else new_holes
-        # 3. everything is folded into the base now, or the changed slots join the changes list
-        n_changes = changes.shape[0] + new_key.shape[0]
-        if fold or self.size <= self.direct_max or n_changes > self.fold_factor * math.sqrt(self.size):
-            if changes.shape[0]:
-                new_key = np.sort(np.concatenate((changes, new_key)))
-            self._fold(new_key, holes)
-            return
-        self._holes, self._holes_shift = holes, holes - np.arange(holes.shape[0])
-        if hole_keys.shape[0] and changes.shape[0]:  # changes after a new hole: one live entry fewer before
-            drop = np.bincount(changes.searchsorted(hole_keys, side="right"), minlength=changes.shape[0] + 1)
-            live_before = live_before - np.cumsum(drop[:-1])
-        self._is_change[slots] = True
-        b = self._base.searchsorted(new_key)
-        where = changes.searchsorted(new_key) + np.arange(new_key.shape[0])
-        keep = np.ones(n_changes, dtype=bool)
-        keep[where] = False
-        self._changes = _place(changes, new_key, where, keep)
-        self._live_before = _place(live_before, b - holes.searchsorted(b), where, keep)
-
-    def _take_pending(self) -> tuple[np.ndarray, np.ndarray]:
-        """The pending slots, each once, with the priority it had before its *first* pending change."""
-        pending, self._pending = self._pending, []
-        if len(pending) == 1:
-            return pending[0]
-        if len(pending) == 2 and pending[1][0].shape[0] == 1:  # a batch written back, then one add
-            (slots, old), (added, added_old) = pending
-            if added[0] in slots:  # the added slot was in the batch: its first old priority stays
-                return slots, old
-            return np.concatenate((slots, added)), np.concatenate((old, added_old))
-        slots = np.concatenate([s for s, _ in pending])
-        old = np.concatenate([o for _, o in pending])
-        by_slot = slots.argsort(kind="stable")
-        slots, old = slots[by_slot], old[by_slot]
-        first = np.empty(slots.shape[0], dtype=bool)
-        first[:1] = True
-        np.not_equal(slots[1:], slots[:-1], out=first[1:])
-        return slots[first], old[first]
-
-    def _find_in_base(self, old_key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Where these (old) keys sit in the base, sorted, and the keys found. The base holds slots
-        ``0 .. nb - 1``, the ones stored at the fold (a ring fills its slots in order), so a slot from
-        ``nb`` on, filled since, has no base entry and is dropped before the search; every other old
-        key is in the base, exactly."""
-        base, nb = self._base, self._base.shape[0]
-        if nb == 0 or old_key.shape[0] == 0:
-            return _EMPTY_INT, old_key[:0]
-        if self.size > nb:  # slots nb.. were filled after the fold (a ring fills in order): no base entry
-            old_key = old_key[old_key.imag < nb]
-        old_key = np.sort(old_key)  # sorted keys: the binary searches share their first steps
-        if self._drawn is not None and nb > self.direct_max:
-            # in a large base a binary search is mostly cache misses: the keys of the last batch are
-            # where its draw found them
-            drawn_key, drawn_at = self._drawn
-            i = np.minimum(drawn_key.searchsorted(old_key), drawn_key.shape[0] - 1)
-            hit = drawn_key[i] == old_key
-            at = drawn_at[i]
-            if not hit.all():
-                at[~hit] = base.searchsorted(old_key[~hit])
-        else:
-            at = base.searchsorted(old_key)
-        return at, old_key
-
-    def _fold(self, changes: np.ndarray, holes: np.ndarray) -> None:
-        """Merge the (sorted) changes into the base without its ``holes``: one linear pass, no sort."""
-        base = self._base
-        b = base.searchsorted(changes)
-        where = np.arange(changes.shape[0]) + b - holes.searchsorted(b)  # m_i
-        n = base.shape[0] - holes.shape[0] + changes.shape[0]
-        live = np.ones(base.shape[0], dtype=bool)
-        live[holes] = False
-        kept = base[live]  # a copy: the fold writes the merged order over the base's own buffer
-        out = self._buffer[:n]
-        from_base = np.ones(n, dtype=bool)
-        from_base[where] = False
-        out[from_base] = kept
-        out[where] = changes
-        if self._changes.shape[0]:
-            self._is_change[self._changes.imag.astype(np.int64)] = False
-        self._set_base(out)
-
-    def _set_base(self, base: np.ndarray) -> None:
-        self._base = base
-        self._drawn: tuple[np.ndarray, np.ndarray] | None = None  # the last batch's base keys and indices
-        self._holes = self._holes_shift = _EMPTY_INT  # base indices of stale entries, sorted
-        self._changes = _EMPTY_KEY  # current keys of the changes, sorted
-        self._live_before = _EMPTY_INT  # l_i: live base entries with a smaller key
+    def _fold(self) -> None:
+        base, out = self._buffers[self._which], self._buffers[1 - self._which]
+        _fold(base, out, self._changes, self._below, self._holes, self._is_change, self._counts)
+        self._which = 1 - self._which
 
 
 class InverseCDF:
@@ -281,26 +402,7 @@ class InverseCDF:
         return start + (self._padded[start[:, None] + self._columns] <= x[:, None]).sum(axis=1)
 
 
-_EMPTY_INT = np.zeros(0, dtype=np.int64)
-_EMPTY_KEY = np.zeros(0, dtype=np.complex128)
-
 
 def sorted_order(priority: np.ndarray, size: int) -> np.ndarray:
     r"""The textbook order: slots $0..S-1$ sorted by key $(-p_j, j)$, rank 1 first."""
     return np.lexsort((np.arange(size), -priority[:size]))
-
-
-def _place(old: np.ndarray, new: np.ndarray, where: np.ndarray, keep: np.ndarray) -> np.ndarray:
-    """A new array with ``new`` at positions ``where`` and ``old`` (in order) everywhere else."""
-    out = np.empty(keep.shape[0], dtype=old.dtype)
-    out[where] = new
-    out[keep] = old
-    return out
-
-
-def _merge_sorted(old: np.ndarray, new: np.ndarray) -> np.ndarray:
-    """The sorted union of two sorted arrays of distinct values."""
-    where = old.searchsorted(new) + np.arange(new.shape[0])
-    keep = np.ones(old.shape[0] + new.shape[0], dtype=bool)
-    keep[where] = False
-    return _place(old, new, where, keep)

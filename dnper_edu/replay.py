@@ -310,10 +310,8 @@ class SortedRankReplay(UniformReplay):
     ) -> int:
         """Store a transition at the maximum priority (strictly first); returns its slot."""
         slot = super().add(obs, action, reward, next_obs, terminated)
-        old = self.priority[slot]  # the overwritten transition's, when the ring is full
         self.max_priority = math.nextafter(self.max_priority, math.inf)  # = np.nextafter, on a Python float
-        self.priority[slot] = self.max_priority
-        self._written(np.array([slot]), np.array([old]))
+        self._store_one(slot, self.max_priority)  # (over the overwritten transition's, when the ring is full)
         return slot
 
     def sample(self, batch_size: int, beta: float = 1.0) -> Batch:
@@ -357,7 +355,8 @@ class SortedRankReplay(UniformReplay):
         slots = np.array(indices, dtype=np.int64)
         priorities = np.array(priorities, dtype=np.float64)
         assert slots.shape == priorities.shape and slots.ndim == 1, "one priority per sampled index, shape (B,)"
-        if not np.isfinite(priorities).all():
+        # (a sum is finite unless a value is NaN or infinite, or the values are near the float64 limit)
+        if not math.isfinite(priorities.sum()) and not np.isfinite(priorities).all():
             raise FloatingPointError("priority is NaN or infinite; the buffer keeps its previous priorities")
         if not grouped and slots.shape[0] and (slots.min() < 0 or slots.max() >= self.size):
             raise IndexError(f"update_priorities: slots must be stored ones, 0 to {self.size - 1}; "
@@ -369,10 +368,7 @@ class SortedRankReplay(UniformReplay):
         if slots.shape[0] == 0:
             return
         slots, values = merge_duplicates(slots, priorities, grouped)
-        old = self.priority[slots]
-        self.priority[slots] = values
-        self.max_priority = max(self.max_priority, float(values.max()))
-        self._written(slots, old)
+        self.max_priority = max(self.max_priority, self._store(slots, values))
 
     def _ranks_of(self, cumulative: np.ndarray, u: np.ndarray) -> np.ndarray:
         return inverse_cdf(cumulative, u)
@@ -389,8 +385,14 @@ class SortedRankReplay(UniformReplay):
     def _slots_at(self, rank_index: np.ndarray) -> np.ndarray:
         return self.sorted_slots()[rank_index]
 
-    def _written(self, slots: np.ndarray, old: np.ndarray) -> None:
-        """``slots`` got new priorities (they had ``old``): the sorted sampler needs no bookkeeping."""
+    def _store(self, slots: np.ndarray, values: np.ndarray) -> float:
+        """Write new priorities (``slots`` distinct) and return the largest; the sorted sampler needs no
+        other bookkeeping."""
+        self.priority[slots] = values
+        return float(values.max())
+
+    def _store_one(self, slot: int, value: float) -> None:
+        self.priority[slot] = value
 
     # -- what a viewer needs ----------------------------------------------------------------
     def priorities(self) -> np.ndarray:
@@ -532,8 +534,11 @@ class RankBasedReplay(SortedRankReplay):
     def _slots_at(self, rank_index: np.ndarray) -> np.ndarray:
         return self._order.slots_at(rank_index)
 
-    def _written(self, slots: np.ndarray, old: np.ndarray) -> None:
-        self._order.changed(slots, old, self.size)
+    def _store(self, slots: np.ndarray, values: np.ndarray) -> float:
+        return self._order.assign(slots, values, self.size)  # writes priority[slots] and keeps the order
+
+    def _store_one(self, slot: int, value: float) -> None:
+        self._order.assign_one(slot, value, self.size)
 
     def load_state_dict(self, state: dict) -> None:
         self.flush()  # as the reference has it: the write-back went in before (a refused checkpoint keeps it)

@@ -68,10 +68,10 @@ def first_difference(ops, capacity, alpha, seed, fast_factory):
     return None
 
 
-def fast_buffer(direct_max, fold_factor):
+def fast_buffer(fold_factor):
     def factory(capacity, alpha, seed):
         buffer = RankBasedReplay(capacity, 2, 1, alpha=alpha, seed=seed)
-        buffer._order.direct_max, buffer._order.fold_factor = direct_max, fold_factor
+        buffer._order.fold_factor = fold_factor
         buffer.inverse_cdf_min = 0  # a full buffer draws through InverseCDF, as big ones do
         return buffer
 
@@ -83,29 +83,21 @@ def fast_buffer(direct_max, fold_factor):
     capacity=st.integers(1, 40),
     alpha=st.floats(0.0, 2.0),
     seed=st.integers(0, 2**32 - 1),
-    # direct_max 0 keeps two lists (as for big buffers); a tiny fold_factor folds often
-    mode=st.sampled_from([(0, 0.3), (0, 1.0), (0, 3.0), (32_768, 3.0)]),
+    # a tiny fold_factor folds at almost every change, a huge one only when the whole order is read
+    fold_factor=st.sampled_from([0.0, 0.3, 1.0, 3.0, 1e9]),
     ops=st.lists(operation, max_size=60),
 )
-def test_fast_sampler_draws_the_reference_batches(capacity, alpha, seed, mode, ops):
-    assert first_difference(ops, capacity, alpha, seed, fast_buffer(*mode)) is None
+def test_fast_sampler_draws_the_reference_batches(capacity, alpha, seed, fold_factor, ops):
+    assert first_difference(ops, capacity, alpha, seed, fast_buffer(fold_factor)) is None
 
 
 class StaleAfterReplay(RankBasedReplay):
     """A wrong fast sampler: it hears about new transitions but not about priorities written back,
     so a new transition stays at the top after its replay."""
 
-    def _write(self, *write_back):  # where a write-back is stored
-        order, self._order = self._order, _Deaf()
-        try:
-            super()._write(*write_back)
-        finally:
-            self._order = order
-
-
-class _Deaf:
-    def changed(self, *args):
-        pass
+    def _store(self, slots, values):  # where a write-back is stored: the order never hears of it
+        self._priority[slots] = values
+        return float(values.max())
 
 
 def test_a_wrong_fast_sampler_fails_the_equivalence_check():
@@ -115,20 +107,20 @@ def test_a_wrong_fast_sampler_fails_the_equivalence_check():
     def wrong(capacity, alpha, seed):
         return StaleAfterReplay(capacity, 2, 1, alpha=alpha, seed=seed)
 
-    assert first_difference(ops, 10, 0.7, 0, fast_buffer(0, 3.0)) is None
+    assert first_difference(ops, 10, 0.7, 0, fast_buffer(3.0)) is None
     assert first_difference(ops, 10, 0.7, 0, wrong) is not None
 
 
 def test_rank_order_worked_example_of_the_docstring():
     priority = np.array([5.0, 1.0, 3.0, 2.0])
-    order = RankOrder(priority, direct_max=0)
+    order = RankOrder(priority)
     order.rebuild(4)
     np.testing.assert_array_equal(order.slots_at(np.arange(4)), [0, 2, 3, 1])
     old = priority[[3]].copy()
     priority[3] = 4.0
     order.changed(np.array([3]), old, 4)
     np.testing.assert_array_equal(order.slots_at(np.arange(4)), [0, 3, 2, 1])  # (5, 1, 3, 4) sorted
-    assert order._holes.tolist() == [2] and order._changes.shape == (1,)  # two lists, not folded
+    assert order.holes.tolist() == [2] and order.changes.tolist() == [-4 + 3j]  # two lists, not folded
     np.testing.assert_array_equal(order.order(), sorted_order(priority, 4))
 
 

@@ -18,12 +18,12 @@ operation = st.one_of(
 @given(
     capacity=st.integers(1, 12),
     alpha=st.floats(0.0, 2.0),
-    direct_max=st.sampled_from([0, 32_768]),
+    fold_factor=st.sampled_from([0.0, 3.0, 1e9]),
     ops=st.lists(operation, max_size=40),
 )
-def test_invariants(capacity, alpha, direct_max, ops):
+def test_invariants(capacity, alpha, fold_factor, ops):
     buffer = RankBasedReplay(capacity, 2, 1, alpha=alpha, seed=0)
-    buffer._order.direct_max = direct_max
+    buffer._order.fold_factor = fold_factor
     added = 0
     for op in ops:
         if op[0] == "add":
