@@ -71,13 +71,13 @@ from numba import njit
 # each public call is one compiled call, and it touches only the entries it needs.
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, nogil=True, inline="always")
 def _before(a: complex, b: complex) -> bool:
     """Key ``a`` comes before key ``b``: a smaller real part, or the same and a smaller imaginary part."""
     return a.real < b.real or (a.real == b.real and a.imag < b.imag)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _count_before(keys: np.ndarray, n: int, key: complex) -> int:
     """How many of the sorted ``keys[:n]`` come before ``key`` (a binary search)."""
     lo, hi = 0, n
@@ -90,7 +90,7 @@ def _count_before(keys: np.ndarray, n: int, key: complex) -> int:
     return lo
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _count_before_each(keys: np.ndarray, n: int, queries: np.ndarray, out: np.ndarray) -> None:
     """`_count_before` for every query at once, one level of the binary search at a time: the reads of
     one level do not wait for each other, so the CPU fetches them from memory together."""
@@ -107,7 +107,7 @@ def _count_before_each(keys: np.ndarray, n: int, queries: np.ndarray, out: np.nd
                 out[q] += 1
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _change(base, changes, below, holes, is_change, counts, drawn_key, drawn_at, slots, values, priority,
             store) -> tuple[int, float]:
     """Bring new priorities into the two lists. ``slots`` are distinct. With ``store``, ``values`` are
@@ -188,7 +188,7 @@ def _change(base, changes, below, holes, is_change, counts, drawn_key, drawn_at,
     return nc, largest
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _change_one(base, changes, below, holes, is_change, counts, drawn_key, drawn_at, slot, value,
                 priority) -> tuple[int, float]:
     """`_change` storing one new priority (a new transition's)."""
@@ -197,7 +197,37 @@ def _change_one(base, changes, below, holes, is_change, counts, drawn_key, drawn
     return _change(base, changes, below, holes, is_change, counts, drawn_key, drawn_at, slots, values, priority, True)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
+def _write_back(base, changes, below, holes, is_change, counts, drawn_key, drawn_at, slots, values,
+                priority) -> tuple[bool, int, float]:
+    """Store a batch's new priorities, drawn by rank (the copies of a slot are neighbours), if every
+    value is finite and no slot has more than two copies; the two copies of a slot get their mean,
+    $(v_1 + v_2) / 2$ in float64, which is what `dnper_edu.replay.merge_duplicates` computes
+    for two. Returns (stored, number of changes, largest new priority); nothing is stored if not."""
+    m = slots.shape[0]
+    for t in range(m):
+        if not np.isfinite(values[t]):
+            return False, counts[1], 0.0
+    once = np.empty(m, dtype=np.int64)
+    mean = np.empty(m, dtype=np.float64)
+    k = t = 0
+    while t < m:
+        s = slots[t]
+        if t + 1 < m and slots[t + 1] == s:
+            if t + 2 < m and slots[t + 2] == s:
+                return False, counts[1], 0.0
+            once[k], mean[k] = s, (np.float64(values[t]) + np.float64(values[t + 1])) / 2.0
+            t += 2
+        else:
+            once[k], mean[k] = s, values[t]
+            t += 1
+        k += 1
+    nc, largest = _change(base, changes, below, holes, is_change, counts, drawn_key, drawn_at, once[:k], mean[:k],
+                          priority, True)
+    return True, nc, largest
+
+
+@njit(cache=True, nogil=True)
 def _fold(base, out, changes, below, holes, is_change, counts) -> None:
     """Merge the changes into the base's live entries, into ``out``: one pass, copying the stretches
     between holes and insertion points."""
@@ -226,7 +256,7 @@ def _fold(base, out, changes, below, holes, is_change, counts) -> None:
     counts[0], counts[1], counts[2], counts[3] = o, 0, 0, 0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _slots_at(base, changes, below, holes, counts, rank_index, slots, drawn_key, drawn_at) -> None:
     """The slots at 0-based ranks ``rank_index`` in the merge of the base's live entries and the changes."""
     nb, nc, nh = counts[0], counts[1], counts[2]
@@ -328,6 +358,15 @@ class RankOrder:
         bring them into the order (`changed`, with the old priorities read as they are overwritten).
         Returns the largest of ``priorities``."""
         return self._after(size, *_change(*self._lists(), slots, priorities, self.priority, True))
+
+    def write_back(self, slots: np.ndarray, priorities: np.ndarray, size: int) -> tuple[bool, float]:
+        """`assign` for the write-back of a batch drawn by rank: the copies of a slot are neighbours, and
+        two copies get their mean. Stores nothing (and returns ``(False, 0.0)``) if a priority is NaN
+        or infinite or a slot has three copies or more; else returns ``(True, largest priority)``."""
+        stored, n_changes, largest = _write_back(*self._lists(), slots, priorities, self.priority)
+        if stored:
+            self._after(size, n_changes, largest)
+        return stored, largest
 
     def assign_one(self, slot: int, priority: float, size: int) -> None:
         """`assign` for one slot."""

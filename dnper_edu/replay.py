@@ -36,7 +36,8 @@ Two samplers draw exactly the same batches:
 * `RankBasedReplay`, the one training uses: the same order, kept up to date by
   `dnper_edu.rank_order.RankOrder` for the few priorities that change between batches. Exact
   too (a test draws identical batches from both), at about the cost of the changes. It checks a
-  write-back of priorities at once and stores it at the buffer's next use (an add, a draw, a read).
+  write-back of priorities at once and stores it at the buffer's next use (an add, a draw, a read),
+  through one compiled call (``RankOrder.write_back``).
 """
 
 from __future__ import annotations
@@ -443,17 +444,21 @@ class RankBasedReplay(SortedRankReplay):
 
     `update_priorities` checks the write-back at once (a NaN is refused by that call) but stores it
     when the buffer is next used: the next `add`, `sample`, or any read of ``priority``,
-    ``max_priority``, `priorities`, `ranks`, `probabilities` or a checkpoint. Nothing can tell
-    the difference, except the clock: training calls `update_priorities` between two stretches of
-    PyTorch, which push NumPy's code and data out of the CPU's caches, and writing it next to the
-    add and the draw that follow costs less (``docs/performance.md``). (One thing does
-    tell: a reference to the ``priority`` array kept from before the write-back shows it only after
-    the next use. Read ``buffer.priority`` afresh, as every caller here does. Nor is the buffer for two
-    threads at once: a read may write.)
+    ``max_priority``, `priorities`, `ranks`, `probabilities` or a checkpoint. Nothing can tell the
+    difference, except the clock: the order's arrays are then fresh in the CPU's caches for the draw
+    that follows (``docs/performance.md``). (One thing does tell: a reference to the ``priority`` array
+    kept from before the write-back shows it only after the next use. Read ``buffer.priority`` afresh,
+    as every caller here does. Nor is the buffer for two threads at once: a read may write.)
+
+    The write-back of a batch this buffer just drew is stored by `RankOrder.write_back`, one compiled
+    call that averages the two copies of a slot drawn twice (the float64 sum of the two, halved: what
+    `merge_duplicates` computes for two, to the bit) and stores them with the order. Anything else (a
+    slot drawn three times or more, slots the caller chose, a list of numbers) takes
+    `SortedRankReplay`'s path: `merge_duplicates`, then `RankOrder.assign`.
     """
 
     sampler = "indexed"
-    _pending: tuple[np.ndarray, np.ndarray, bool] | None = None  # a checked write-back, not yet stored
+    _pending: tuple[np.ndarray, np.ndarray] | None = None  # a checked write-back of the last batch, not yet stored
 
     def __init__(
         self, capacity: int, obs_dim: int, act_dim: int, alpha: float = 0.7, seed: int | None = None
@@ -488,16 +493,31 @@ class RankBasedReplay(SortedRankReplay):
         self._max_priority = value
 
     def update_priorities(self, indices: np.ndarray, priorities: np.ndarray) -> None:
-        r"""`SortedRankReplay.update_priorities`: checked now, stored when the buffer is next used."""
-        checked = self._checked(indices, priorities)
+        r"""`SortedRankReplay.update_priorities`, the same numbers: checked now, stored when the buffer
+        is next used (a batch just drawn, through one compiled call)."""
         self.flush()  # (two write-backs in a row: the first goes in now)
-        self._pending = checked
+        if (
+            indices is self.last_indices
+            and isinstance(priorities, np.ndarray)
+            and priorities.shape == indices.shape
+            and priorities.dtype in (np.float32, np.float64)
+            and math.isfinite(priorities.sum())  # (finite values of float32 or float64 size: no NaN, no infinity)
+        ):
+            self._pending = (indices.copy(), priorities.copy())
+        else:
+            self._write(*self._checked(indices, priorities))
 
     def flush(self) -> None:
         """Store the pending write-back, if there is one."""
         pending, self._pending = self._pending, None
-        if pending is not None:
-            self._write(*pending)
+        if pending is None:
+            return
+        indices, priorities = pending
+        stored, largest = self._order.write_back(indices, priorities, self.size)
+        if stored:
+            self._max_priority = max(self._max_priority, largest)
+        else:  # a slot drawn three times or more: merge_duplicates
+            self._write(*self._checked(indices, priorities))
 
     def sample(self, batch_size: int, beta: float = 1.0) -> Batch:
         self.flush()  # (the order reads the priority array itself)

@@ -95,8 +95,11 @@ class StaleAfterReplay(RankBasedReplay):
     """A wrong fast sampler: it hears about new transitions but not about priorities written back,
     so a new transition stays at the top after its replay."""
 
+    def update_priorities(self, indices, priorities):  # the reference's path, through _store below
+        SortedRankReplay.update_priorities(self, indices, priorities)
+
     def _store(self, slots, values):  # where a write-back is stored: the order never hears of it
-        self._priority[slots] = values
+        self.priority[slots] = values
         return float(values.max())
 
 
@@ -172,3 +175,59 @@ def test_old_checkpoints_of_the_approximate_sampler_are_refused_in_one_line():
     del state["sampler"]  # what dnper-edu 0.1 wrote (it had "order", "new_since_sort", ...)
     with pytest.raises(CheckpointError, match=r"approximate rank sampler .* cannot be resumed exactly"):
         RankBasedReplay(4, 2, 1, seed=0).load_state_dict(state)
+
+
+@settings(max_examples=200, deadline=None)
+@given(real=st.lists(st.sampled_from([-2.0, -1.0, 0.0, 1.0, 3.5]), min_size=0, max_size=300),
+       queries=st.lists(st.tuples(st.sampled_from([-3.0, -2.0, -1.0, 0.0, 1.0, 3.5, 9.0]), st.integers(-1, 301)),
+                        min_size=1, max_size=70))
+def test_the_batched_binary_search_is_searchsorted(real, queries):
+    from dnper_edu.rank_order import _count_before_each
+
+    keys = np.sort(np.asarray(real) + 1j * np.arange(len(real)))  # distinct keys, many tied real parts
+    q = np.array([complex(r, i) for r, i in queries])
+    out = np.empty(q.shape[0], dtype=np.int64)
+    _count_before_each(keys, keys.shape[0], q, out)
+    np.testing.assert_array_equal(out, keys.searchsorted(q))
+
+
+def test_the_compiled_write_back_is_merge_duplicates_to_the_bit():
+    """Two copies of a slot get (v1 + v2) / 2 in float64, as merge_duplicates computes it; three copies
+    or more take merge_duplicates itself. Signed zeros and float32 input included."""
+    rng = np.random.default_rng(7)
+    for capacity, batch in [(3, 12), (50, 64), (200, 16)]:
+        ref, fast = SortedRankReplay(capacity, 2, 1, seed=1), RankBasedReplay(capacity, 2, 1, seed=1)
+        for i in range(capacity):
+            add(ref, i)
+            add(fast, i)
+        for _ in range(40):
+            a, b = ref.sample(batch, 0.4), fast.sample(batch, 0.4)
+            np.testing.assert_array_equal(a.indices, b.indices)
+            values = rng.choice([0.0, -0.0, 1e-30, -3.25], size=batch) + rng.normal(size=batch) * (rng.random() < 0.5)
+            values = values.astype(np.float32)
+            ref.update_priorities(a.indices, values)
+            fast.update_priorities(b.indices, values)
+            assert ref.priority[:capacity].tobytes() == fast.priority[:capacity].tobytes()
+            assert ref.max_priority == fast.max_priority
+
+
+def test_a_write_back_keeps_its_values_if_the_caller_changes_the_arrays_afterwards():
+    ref, fast = SortedRankReplay(20, 2, 1, seed=0), RankBasedReplay(20, 2, 1, seed=0)
+    for i in range(20):
+        add(ref, i)
+        add(fast, i)
+    a, b = ref.sample(8), fast.sample(8)
+    priorities = np.arange(8, dtype=np.float32)
+    ref.update_priorities(a.indices, priorities.copy())
+    fast.update_priorities(b.indices, priorities)  # stored at the next use ...
+    priorities[:] = -99.0  # ... after the caller reuses its arrays
+    b.indices[:] = 0
+    np.testing.assert_array_equal(fast.priorities(), ref.priorities())
+
+
+def test_a_rank_out_of_range_is_an_index_error():
+    priority = np.array([5.0, 1.0, 3.0])
+    order = RankOrder(priority)
+    order.rebuild(3)
+    with pytest.raises(IndexError, match="rank index out of range"):
+        order.slots_at(np.array([3]))
