@@ -40,18 +40,26 @@ searches over small arrays.
 live entries in one linear pass (no sort), and the lists start afresh. A batch then costs about
 $O(\sqrt{S})$ instead of $O(S \log S)$ (``benchmarks/sampler.py`` measures both).
 
+**Finding old entries without a search.** The write-back changes the slots the last batch drew, and
+the draw has just read their base entries: `slots_at` records each drawn key with its base position
+(when the ranks come in order and the batch has at most 4 096 rows), so the write-back finds those
+holes there. A fold or a rebuild moves every entry and clears the record; anything not in it (the
+overwritten slot of a new transition) is found by a binary search.
+
 **Why compiled loops.** Each step is a few loops over a few hundred numbers, written below as plain
-Python and compiled by [Numba](https://numba.pydata.org) (`@njit`). In NumPy the same work took
-about 50 small array operations per batch, each a few microseconds inside training, and a full
-rewrite of the base at every batch, which pushed PyTorch's own data out of the CPU's caches
-(``docs/performance.md`` measures both). Compiled, a batch is three calls that read and write only
-the entries they need.
+Python and compiled by [Numba](https://numba.pydata.org) (`@njit`). The NumPy version of this
+index needed dozens of small array operations per batch, each a few microseconds inside training,
+and it folded at every batch, rewriting the whole base (``docs/performance.md``, items 8 and 9,
+measures both). Compiled, a training step is three calls (a new transition, the write-back, the draw)
+that read the changes and holes lists and only the base entries they need, plus a fold about every
+sixth batch at $S = 10^4$.
 
 A worked example: four stored slots with priorities $p = (5, 1, 3, 2)$ at the fold.
 
 * base, as (slot: key) in key order: $0{:}\,{-5},\ 2{:}\,{-3},\ 3{:}\,{-2},\ 1{:}\,{-1}$. Then slot 3
   gets $p_3 = 4$: its base entry (index 2) becomes a hole, and it joins the changes with key $-4$;
-  one base entry (slot 0) has a smaller key, so $b = 1$, $\ell = 1$ and $m = 0 + 1 = 1$.
+  one base entry (slot 0) has a smaller key, so $b = 1$, $\ell = 1$ and $m = 0 + 1 = 1$. ($b$ is
+  what is stored: a later hole before it, say slot 0's, would make $\ell = 0$ with $b$ still 1.)
 * rank index 1 is $m_0$: slot 3 (rank 2). Rank index 2 is not a change: $v = 2 - 1 = 1$, the
   second live base entry, skipping the hole: slot 2. Rank index 3: $v = 2$, slot 1. The merged
   order is $[0, 3, 2, 1]$: the priorities $(5, 1, 3, 4)$ sorted.
@@ -67,8 +75,9 @@ import math
 import numpy as np
 from numba import njit
 
-# The loops below are compiled by Numba (machine code, cached in __pycache__ after the first use):
-# each public call is one compiled call, and it touches only the entries it needs.
+# The loops below are compiled by Numba (machine code, cached in __pycache__ after the first use).
+# Numba does not check indices: every public entry point checks what it is given (distinct stored
+# slots, ranks in range) before a loop relies on it.
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -108,7 +117,7 @@ def _count_before_each(keys: np.ndarray, n: int, queries: np.ndarray, out: np.nd
 
 
 @njit(cache=True, nogil=True)
-def _change(base, changes, below, holes, is_change, counts, drawn_key, drawn_at, slots, values, priority,
+def _change(base, changes, below, holes, is_change, mark, counts, drawn_key, drawn_at, slots, values, priority,
             store) -> tuple[int, float]:
     """Bring new priorities into the two lists. ``slots`` are distinct. With ``store``, ``values`` are
     their new priorities, written into ``priority`` here; without, ``priority[slots]`` holds the new
@@ -116,6 +125,15 @@ def _change(base, changes, below, holes, is_change, counts, drawn_key, drawn_at,
     priority. ``counts`` = (base size, changes, holes, drawn)."""
     nb, nc, nh, nd = counts[0], counts[1], counts[2], counts[3]
     m = slots.shape[0]
+    for t in range(m):  # (a wrong slot here would corrupt memory, not just the order: refuse it)
+        s = slots[t]
+        if s < 0 or s >= priority.shape[0] or mark[s]:
+            for u in range(t):
+                mark[slots[u]] = False
+            raise ValueError("RankOrder: slots must be distinct stored slots")
+        mark[s] = True
+    for t in range(m):
+        mark[slots[t]] = False
     new_key = np.empty(m, dtype=np.complex128)  # the slots' new keys, sorted
     new_hole = np.empty(m, dtype=np.int64)  # base positions of their old keys, sorted
     largest = -np.inf
@@ -189,22 +207,37 @@ def _change(base, changes, below, holes, is_change, counts, drawn_key, drawn_at,
 
 
 @njit(cache=True, nogil=True)
-def _change_one(base, changes, below, holes, is_change, counts, drawn_key, drawn_at, slot, value,
+def _change_one(base, changes, below, holes, is_change, mark, counts, drawn_key, drawn_at, slot, value,
                 priority) -> tuple[int, float]:
     """`_change` storing one new priority (a new transition's)."""
     slots = np.full(1, slot, dtype=np.int64)
     values = np.full(1, value, dtype=np.float64)
-    return _change(base, changes, below, holes, is_change, counts, drawn_key, drawn_at, slots, values, priority, True)
+    return _change(base, changes, below, holes, is_change, mark, counts, drawn_key, drawn_at, slots, values, priority,
+                   True)
 
 
 @njit(cache=True, nogil=True)
-def _write_back(base, changes, below, holes, is_change, counts, drawn_key, drawn_at, slots, values,
+def _drew(counts, drawn_key, slots) -> bool:
+    """``slots`` are exactly the slots of the last recorded draw."""
+    if slots.shape[0] != counts[3]:
+        return False
+    for t in range(slots.shape[0]):  # noqa: SIM110 (a loop: Numba compiles no generator into all())
+        if slots[t] != int(drawn_key[t].imag):
+            return False
+    return True
+
+
+@njit(cache=True, nogil=True)
+def _write_back(base, changes, below, holes, is_change, mark, counts, drawn_key, drawn_at, slots, values,
                 priority) -> tuple[bool, int, float]:
-    """Store a batch's new priorities, drawn by rank (the copies of a slot are neighbours), if every
-    value is finite and no slot has more than two copies; the two copies of a slot get their mean,
-    $(v_1 + v_2) / 2$ in float64, which is what `dnper_edu.replay.merge_duplicates` computes
-    for two. Returns (stored, number of changes, largest new priority); nothing is stored if not."""
+    """Store a batch's new priorities, drawn by rank (the copies of a slot are neighbours), if the slots
+    are those of the last recorded draw, every value is finite and no slot has more than two copies; the
+    two copies of a slot get their mean, $(v_1 + v_2) / 2$ in float64, which is what
+    `dnper_edu.replay.merge_duplicates` computes for two. Returns (stored, number of changes, largest
+    new priority); nothing is stored if not."""
     m = slots.shape[0]
+    if not _drew(counts, drawn_key, slots):  # (a guard: RankBasedReplay checks it before, with the NaNs)
+        return False, counts[1], 0.0
     for t in range(m):
         if not np.isfinite(values[t]):
             return False, counts[1], 0.0
@@ -222,8 +255,8 @@ def _write_back(base, changes, below, holes, is_change, counts, drawn_key, drawn
             once[k], mean[k] = s, values[t]
             t += 1
         k += 1
-    nc, largest = _change(base, changes, below, holes, is_change, counts, drawn_key, drawn_at, once[:k], mean[:k],
-                          priority, True)
+    nc, largest = _change(base, changes, below, holes, is_change, mark, counts, drawn_key, drawn_at, once[:k],
+                          mean[:k], priority, True)
     return True, nc, largest
 
 
@@ -323,6 +356,7 @@ class RankOrder:
         self._below = np.zeros(capacity, dtype=np.int64)  # base entries (holes too) before each change
         self._holes = np.zeros(capacity, dtype=np.int64)  # base positions of stale entries, sorted
         self._is_change = np.zeros(capacity, dtype=np.bool_)
+        self._mark = np.zeros(capacity, dtype=np.bool_)  # scratch: the slots of one call, to refuse repeats
         self._counts = np.zeros(4, dtype=np.int64)  # base size, changes, holes, recorded draws
         self._drawn_key = np.zeros(min(capacity, 4096), dtype=np.complex128)  # the last batch's keys ...
         self._drawn_at = np.zeros(min(capacity, 4096), dtype=np.int64)  # ... and base positions (-1: a change)
@@ -360,20 +394,27 @@ class RankOrder:
         return self._after(size, *_change(*self._lists(), slots, priorities, self.priority, True))
 
     def write_back(self, slots: np.ndarray, priorities: np.ndarray, size: int) -> tuple[bool, float]:
-        """`assign` for the write-back of a batch drawn by rank: the copies of a slot are neighbours, and
-        two copies get their mean. Stores nothing (and returns ``(False, 0.0)``) if a priority is NaN
-        or infinite or a slot has three copies or more; else returns ``(True, largest priority)``."""
+        """`assign` for the write-back of the batch of the last `slots_at`: the copies of a slot are
+        neighbours, and two copies get their mean. Stores nothing (and returns ``(False, 0.0)``) unless
+        ``slots`` are exactly the slots that draw returned (and it was recorded: ranks in order, at most
+        4 096), every priority is finite and no slot has three copies or more; else returns
+        ``(True, largest priority)``."""
         stored, n_changes, largest = _write_back(*self._lists(), slots, priorities, self.priority)
         if stored:
             self._after(size, n_changes, largest)
         return stored, largest
+
+    def drew(self, slots: np.ndarray) -> bool:
+        """Whether ``slots`` are exactly what the last `slots_at` returned (and it was recorded: ranks in
+        order, at most 4 096 of them), unchanged since."""
+        return _drew(self._counts, self._drawn_key, slots)
 
     def assign_one(self, slot: int, priority: float, size: int) -> None:
         """`assign` for one slot."""
         self._after(size, *_change_one(*self._lists(), slot, priority, self.priority))
 
     def _lists(self) -> tuple[np.ndarray, ...]:
-        return (self._buffers[self._which], self._changes, self._below, self._holes, self._is_change,
+        return (self._buffers[self._which], self._changes, self._below, self._holes, self._is_change, self._mark,
                 self._counts, self._drawn_key, self._drawn_at)
 
     def _after(self, size: int, n_changes: int, largest: float) -> float:

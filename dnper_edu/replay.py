@@ -148,19 +148,10 @@ def inverse_cdf(cumulative: np.ndarray, u: np.ndarray) -> np.ndarray:
     return np.minimum(rank_index, cumulative.shape[0] - 1)
 
 
-def merge_duplicates(
-    indices: np.ndarray, priorities: np.ndarray, grouped: bool = False
-) -> tuple[np.ndarray, np.ndarray]:
-    """Each slot once, with the mean of the new priorities of its copies in the batch.
-
-    ``grouped``: the copies of a slot are already next to each other (a batch as the rank sampler
-    drew it: by rank), so no sort is needed; otherwise the slots come out sorted.
-    """
-    if grouped:
-        slots, values = indices, priorities
-    else:
-        by_slot = indices.argsort(kind="stable")
-        slots, values = indices[by_slot], priorities[by_slot]
+def merge_duplicates(indices: np.ndarray, priorities: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each slot once (sorted), with the mean of the new priorities of its copies in the batch."""
+    by_slot = indices.argsort(kind="stable")  # (stable: the copies of a slot keep their order)
+    slots, values = indices[by_slot], priorities[by_slot]
     repeat = slots[1:] == slots[:-1]  # a copy of the slot just before it
     if not repeat.any():
         return slots, values
@@ -273,6 +264,7 @@ class UniformReplay:
         self.data[:size] = data
         self.size, self.pos = size, int(state["pos"])
         self.rng.bit_generator.state = state["rng"]
+        self.last_indices = None  # a batch drawn before the load is not one of this buffer's now
 
 
 class SortedRankReplay(UniformReplay):
@@ -348,27 +340,25 @@ class SortedRankReplay(UniformReplay):
         several times gets the mean of its copies (`merge_duplicates`)."""
         self._write(*self._checked(indices, priorities))
 
-    def _checked(self, indices: np.ndarray, priorities: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
-        """A write-back as copies ``(slots, priorities, grouped)``; refused (the buffer keeps its
-        previous priorities) if a priority is NaN or infinite or a slot is not stored."""
-        # a batch this buffer just drew comes by rank: the copies of a slot are neighbours
-        grouped = indices is self.last_indices and self.last_ranks is not None
+    def _checked(self, indices: np.ndarray, priorities: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """A write-back as copies ``(slots, priorities)``; refused (the buffer keeps its previous
+        priorities) if a priority is NaN or infinite or a slot is not stored."""
         slots = np.array(indices, dtype=np.int64)
         priorities = np.array(priorities, dtype=np.float64)
         assert slots.shape == priorities.shape and slots.ndim == 1, "one priority per sampled index, shape (B,)"
         # (a sum is finite unless a value is NaN or infinite, or the values are near the float64 limit)
         if not math.isfinite(priorities.sum()) and not np.isfinite(priorities).all():
             raise FloatingPointError("priority is NaN or infinite; the buffer keeps its previous priorities")
-        if not grouped and slots.shape[0] and (slots.min() < 0 or slots.max() >= self.size):
+        if slots.shape[0] and (slots.min() < 0 or slots.max() >= self.size):
             raise IndexError(f"update_priorities: slots must be stored ones, 0 to {self.size - 1}; "
                              f"got {slots.min()} to {slots.max()}")
-        return slots, priorities, grouped
+        return slots, priorities
 
-    def _write(self, slots: np.ndarray, priorities: np.ndarray, grouped: bool) -> None:
+    def _write(self, slots: np.ndarray, priorities: np.ndarray) -> None:
         """Store a checked write-back: each slot once, at the mean of its copies."""
         if slots.shape[0] == 0:
             return
-        slots, values = merge_duplicates(slots, priorities, grouped)
+        slots, values = merge_duplicates(slots, priorities)
         self.max_priority = max(self.max_priority, self._store(slots, values))
 
     def _ranks_of(self, cumulative: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -442,19 +432,21 @@ class RankBasedReplay(SortedRankReplay):
     reads $P$ of eq. (12) from a table of every rank, built once by `rank_probabilities` (the same
     numbers as computing them per batch; a test compares them).
 
-    `update_priorities` checks the write-back at once (a NaN is refused by that call) but stores it
-    when the buffer is next used: the next `add`, `sample`, or any read of ``priority``,
-    ``max_priority``, `priorities`, `ranks`, `probabilities` or a checkpoint. Nothing can tell the
-    difference, except the clock: the order's arrays are then fresh in the CPU's caches for the draw
-    that follows (``docs/performance.md``). (One thing does tell: a reference to the ``priority`` array
-    kept from before the write-back shows it only after the next use. Read ``buffer.priority`` afresh,
-    as every caller here does. Nor is the buffer for two threads at once: a read may write.)
+    `update_priorities` checks the write-back at once (a NaN is refused by that call) but stores it when
+    the buffer is next used: the next `add`, `sample`, or any read of ``priority``, ``max_priority``,
+    `priorities`, `ranks`, `probabilities` or a checkpoint. Nothing can tell the difference, except the
+    clock: the write-back then runs next to the draw that follows, which made the NumPy version of this
+    sampler faster and the compiled one no slower (``docs/performance.md``). The two arrays are copied,
+    so reusing them after the call changes nothing stored. (One thing does tell: a reference to the
+    ``priority`` array kept from before the write-back shows it only after the next use. Read
+    ``buffer.priority`` afresh, as every caller here does. Nor is the buffer for two threads at once: a
+    read may write.)
 
     The write-back of a batch this buffer just drew is stored by `RankOrder.write_back`, one compiled
     call that averages the two copies of a slot drawn twice (the float64 sum of the two, halved: what
     `merge_duplicates` computes for two, to the bit) and stores them with the order. Anything else (a
-    slot drawn three times or more, slots the caller chose, a list of numbers) takes
-    `SortedRankReplay`'s path: `merge_duplicates`, then `RankOrder.assign`.
+    slot drawn three times or more, slots the caller chose or changed, a list of numbers) takes
+    `SortedRankReplay`'s checked path: `merge_duplicates`, then `RankOrder.assign`.
     """
 
     sampler = "indexed"
@@ -502,6 +494,7 @@ class RankBasedReplay(SortedRankReplay):
             and priorities.shape == indices.shape
             and priorities.dtype in (np.float32, np.float64)
             and math.isfinite(priorities.sum())  # (finite values of float32 or float64 size: no NaN, no infinity)
+            and self._order.drew(indices)  # (not changed by the caller since the draw)
         ):
             self._pending = (indices.copy(), priorities.copy())
         else:
@@ -516,7 +509,7 @@ class RankBasedReplay(SortedRankReplay):
         stored, largest = self._order.write_back(indices, priorities, self.size)
         if stored:
             self._max_priority = max(self._max_priority, largest)
-        else:  # a slot drawn three times or more: merge_duplicates
+        else:  # a slot drawn three times or more (or slots changed by the caller): merge_duplicates
             self._write(*self._checked(indices, priorities))
 
     def sample(self, batch_size: int, beta: float = 1.0) -> Batch:

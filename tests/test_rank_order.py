@@ -231,3 +231,60 @@ def test_a_rank_out_of_range_is_an_index_error():
     order.rebuild(3)
     with pytest.raises(IndexError, match="rank index out of range"):
         order.slots_at(np.array([3]))
+
+
+@pytest.mark.parametrize("change", ["shuffle", "out of range", "repeat"])
+def test_a_batch_changed_by_the_caller_is_written_back_safely(change):
+    """Slots changed in place between the draw and the write-back: not the batch the draw recorded, so
+    the checked path stores them (as the reference does) or refuses them, and nothing is corrupted."""
+    ref, fast = SortedRankReplay(30, 2, 1, seed=2), RankBasedReplay(30, 2, 1, seed=2)
+    for i in range(30):
+        add(ref, i)
+        add(fast, i)
+    a, b = ref.sample(16), fast.sample(16)
+    values = np.linspace(-1.0, 2.0, 16).astype(np.float32)
+    for batch in (a, b):
+        if change == "shuffle":
+            batch.indices[:] = batch.indices[::-1]
+        elif change == "out of range":
+            batch.indices[0] = -1
+        else:
+            batch.indices[::2] = batch.indices[1]
+    if change == "out of range":
+        for buffer, batch in ((ref, a), (fast, b)):
+            with pytest.raises(IndexError, match="slots must be stored ones"):
+                buffer.update_priorities(batch.indices, values)
+    else:
+        ref.update_priorities(a.indices, values)
+        fast.update_priorities(b.indices, values)
+    np.testing.assert_array_equal(fast.priorities(), ref.priorities())
+    np.testing.assert_array_equal(fast.ranks(), ref.ranks())
+    np.testing.assert_array_equal(fast.sample(16).indices, ref.sample(16).indices)
+
+
+def test_the_order_refuses_repeated_or_unknown_slots():
+    priority = np.array([5.0, 1.0, 3.0, 2.0])
+    order = RankOrder(priority)
+    order.rebuild(4)
+    for slots in ([1, 1], [4], [-1]):
+        with pytest.raises(ValueError, match="distinct stored slots"):
+            order.assign(np.array(slots), np.zeros(len(slots)), 4)
+    np.testing.assert_array_equal(order.order(), sorted_order(priority, 4))  # nothing was changed
+
+
+def test_a_batch_drawn_before_a_checkpoint_load_is_not_written_back_unchecked():
+    big = RankBasedReplay(20, 2, 1, seed=0)
+    for i in range(20):
+        add(big, i)
+    small = RankBasedReplay(20, 2, 1, seed=0)
+    for i in range(5):
+        add(small, i)
+    batch = big.sample(8)
+    f = io.BytesIO()
+    torch.save(small.state_dict(), f)
+    f.seek(0)
+    big.load_state_dict(torch.load(f, weights_only=True))
+    if batch.indices.max() >= 5:
+        with pytest.raises(IndexError, match="slots must be stored ones"):
+            big.update_priorities(batch.indices, np.full(8, 100.0))
+    assert sorted(big._slots_at(np.arange(5)).tolist()) == [0, 1, 2, 3, 4]

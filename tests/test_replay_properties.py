@@ -45,11 +45,12 @@ def test_invariants(capacity, alpha, fold_factor, ops):
         assert len(buffer) == min(added, capacity)
         assert buffer.pos == added % capacity
         if len(buffer):
+            # every stored slot is sampleable: ranks 1..S map onto all stored slots, after overwrites too
+            # (read first: the reads below fold the two lists into one, this one reads both as they are)
+            every_rank = buffer._slots_at(np.arange(len(buffer)))
+            assert sorted(every_rank.tolist()) == list(range(len(buffer)))
+        if len(buffer) and op[0] != "add":  # (the full order, folded, after a draw or a write-back)
             p = buffer.probabilities()
             assert p.shape == (len(buffer),) and np.all(p > 0) and np.isclose(p.sum(), 1.0)
             assert sorted(buffer.ranks().tolist()) == list(range(1, len(buffer) + 1))
             assert np.all(np.isfinite(buffer.priorities()))
-        if len(buffer):
-            # every stored slot is sampleable: ranks 1..S map onto all stored slots, after overwrites too
-            every_rank = buffer._slots_at(np.arange(len(buffer)))
-            assert sorted(every_rank.tolist()) == list(range(len(buffer)))
