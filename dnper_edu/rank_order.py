@@ -117,23 +117,31 @@ def _count_before_each(keys: np.ndarray, n: int, queries: np.ndarray, out: np.nd
 
 
 @njit(cache=True, nogil=True)
-def _change(base, changes, below, holes, is_change, mark, counts, drawn_key, drawn_at, slots, values, priority,
-            store) -> tuple[int, float]:
-    """Bring new priorities into the two lists. ``slots`` are distinct. With ``store``, ``values`` are
-    their new priorities, written into ``priority`` here; without, ``priority[slots]`` holds the new
-    ones already and ``values`` are the old ones. Returns the number of changes and the largest new
-    priority. ``counts`` = (base size, changes, holes, drawn)."""
-    nb, nc, nh, nd = counts[0], counts[1], counts[2], counts[3]
-    m = slots.shape[0]
-    for t in range(m):  # (a wrong slot here would corrupt memory, not just the order: refuse it)
+def _check_slots(mark, slots, capacity) -> None:
+    """Refuse slots that repeat or lie outside the buffer: in the loops below they would corrupt memory,
+    not just the order."""
+    for t in range(slots.shape[0]):
         s = slots[t]
-        if s < 0 or s >= priority.shape[0] or mark[s]:
+        if s < 0 or s >= capacity or mark[s]:
             for u in range(t):
                 mark[slots[u]] = False
             raise ValueError("RankOrder: slots must be distinct stored slots")
         mark[s] = True
-    for t in range(m):
+    for t in range(slots.shape[0]):
         mark[slots[t]] = False
+
+
+@njit(cache=True, nogil=True)
+def _change(base, changes, below, holes, is_change, mark, counts, drawn_key, drawn_at, slots, values, priority,
+            store, check) -> tuple[int, float]:
+    """Bring new priorities into the two lists. ``slots`` are distinct (checked first if ``check``).
+    With ``store``, ``values`` are their new priorities, written into ``priority`` here; without,
+    ``priority[slots]`` holds the new ones already and ``values`` are the old ones. Returns the number
+    of changes and the largest new priority. ``counts`` = (base size, changes, holes, drawn)."""
+    nb, nc, nh, nd = counts[0], counts[1], counts[2], counts[3]
+    m = slots.shape[0]
+    if check:
+        _check_slots(mark, slots, priority.shape[0])
     new_key = np.empty(m, dtype=np.complex128)  # the slots' new keys, sorted
     new_hole = np.empty(m, dtype=np.int64)  # base positions of their old keys, sorted
     largest = -np.inf
@@ -213,7 +221,7 @@ def _change_one(base, changes, below, holes, is_change, mark, counts, drawn_key,
     slots = np.full(1, slot, dtype=np.int64)
     values = np.full(1, value, dtype=np.float64)
     return _change(base, changes, below, holes, is_change, mark, counts, drawn_key, drawn_at, slots, values, priority,
-                   True)
+                   True, True)
 
 
 @njit(cache=True, nogil=True)
@@ -255,8 +263,9 @@ def _write_back(base, changes, below, holes, is_change, mark, counts, drawn_key,
             once[k], mean[k] = s, values[t]
             t += 1
         k += 1
+    # (the slots of the recorded draw, each once: distinct stored slots, no check needed)
     nc, largest = _change(base, changes, below, holes, is_change, mark, counts, drawn_key, drawn_at, once[:k],
-                          mean[:k], priority, True)
+                          mean[:k], priority, True, False)
     return True, nc, largest
 
 
@@ -385,13 +394,13 @@ class RankOrder:
         """``slots`` (distinct, an int64 array) now hold new priorities; ``old_priorities`` (float64,
         same shape) are the ones they held before; ``size`` is the number of stored slots $S$ now. The
         stored slots are always ``0 .. size - 1``, as in a ring buffer that fills its slots in order."""
-        self._after(size, *_change(*self._lists(), slots, old_priorities, self.priority, False))
+        self._after(size, *_change(*self._lists(), slots, old_priorities, self.priority, False, True))
 
     def assign(self, slots: np.ndarray, priorities: np.ndarray, size: int) -> float:
         """Store new ``priorities`` (float64) for ``slots`` (distinct, int64) in the priority array, and
         bring them into the order (`changed`, with the old priorities read as they are overwritten).
         Returns the largest of ``priorities``."""
-        return self._after(size, *_change(*self._lists(), slots, priorities, self.priority, True))
+        return self._after(size, *_change(*self._lists(), slots, priorities, self.priority, True, True))
 
     def write_back(self, slots: np.ndarray, priorities: np.ndarray, size: int) -> tuple[bool, float]:
         """`assign` for the write-back of the batch of the last `slots_at`: the copies of a slot are

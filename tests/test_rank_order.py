@@ -284,7 +284,7 @@ def test_a_batch_drawn_before_a_checkpoint_load_is_not_written_back_unchecked():
     torch.save(small.state_dict(), f)
     f.seek(0)
     big.load_state_dict(torch.load(f, weights_only=True))
-    if batch.indices.max() >= 5:
-        with pytest.raises(IndexError, match="slots must be stored ones"):
-            big.update_priorities(batch.indices, np.full(8, 100.0))
+    assert batch.indices.max() >= 5  # (seed 0 draws slots the loaded buffer does not hold)
+    with pytest.raises(IndexError, match="slots must be stored ones"):
+        big.update_priorities(batch.indices, np.full(8, 100.0))
     assert sorted(big._slots_at(np.arange(5)).tolist()) == [0, 1, 2, 3, 4]
