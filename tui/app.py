@@ -353,6 +353,8 @@ class DnperTui(App):
         self._check_worker()
         if items:
             self._dirty = True
+        if not self.screen.query("#status"):  # the app is closing: a last tick of the timer finds no widgets
+            return
         self._draw_status()
         if not self._dirty:
             return
