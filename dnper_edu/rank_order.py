@@ -50,9 +50,13 @@ overwritten slot of a new transition) is found by a binary search.
 Python and compiled by [Numba](https://numba.pydata.org) (`@njit`). The NumPy version of this
 index needed dozens of small array operations per batch, each a few microseconds inside training,
 and it folded at every batch, rewriting the whole base (``docs/performance.md``, items 8 and 9,
-measures both). Compiled, a training step is three calls (a new transition, the write-back, the draw)
-that read the changes and holes lists and only the base entries they need, plus a fold about every
-sixth batch at $S = 10^4$.
+measures both). Compiled, the order costs a training step one call: `RankOrder.draw` stores what
+waited since the last batch (its write-back, kept and checked by `RankOrder.defer_write_back`, and the
+new transition of `RankOrder.defer_one`), folds if the changes grew past the threshold (about every
+sixth batch at $S = 10^4$), and draws: the uniforms, ranks and $P$ of eq. (12) as
+`dnper_edu.replay.SortedRankReplay` computes them, and the slots. In training every call costs a few
+microseconds before it does anything (its code and data are no longer in the processor's caches
+after PyTorch's update), so one call instead of a dozen is what pays.
 
 A worked example: four stored slots with priorities $p = (5, 1, 3, 2)$ at the fold.
 
@@ -74,6 +78,8 @@ import math
 
 import numpy as np
 from numba import njit
+
+WHICH, PENDING = 4, 5  # counts[4]: which of the two buffers holds the base; counts[5]: write-back rows waiting
 
 # The loops below are compiled by Numba (machine code, cached in __pycache__ after the first use).
 # Numba does not check indices: every public entry point checks what it is given (distinct stored
@@ -215,16 +221,6 @@ def _change(base, changes, below, holes, is_change, mark, counts, drawn_key, dra
 
 
 @njit(cache=True, nogil=True)
-def _change_one(base, changes, below, holes, is_change, mark, counts, drawn_key, drawn_at, slot, value,
-                priority) -> tuple[int, float]:
-    """`_change` storing one new priority (a new transition's)."""
-    slots = np.full(1, slot, dtype=np.int64)
-    values = np.full(1, value, dtype=np.float64)
-    return _change(base, changes, below, holes, is_change, mark, counts, drawn_key, drawn_at, slots, values, priority,
-                   True, True)
-
-
-@njit(cache=True, nogil=True)
 def _drew(counts, drawn_key, slots) -> bool:
     """``slots`` are exactly the slots of the last recorded draw."""
     if slots.shape[0] != counts[3]:
@@ -236,37 +232,55 @@ def _drew(counts, drawn_key, slots) -> bool:
 
 
 @njit(cache=True, nogil=True)
-def _write_back(base, changes, below, holes, is_change, mark, counts, drawn_key, drawn_at, slots, values,
-                priority) -> tuple[bool, int, float]:
-    """Store a batch's new priorities, drawn by rank (the copies of a slot are neighbours), if the slots
-    are those of the last recorded draw, every value is finite and no slot has more than two copies; the
-    two copies of a slot get their mean, $(v_1 + v_2) / 2$ in float64, which is what
-    `dnper_edu.replay.merge_duplicates` computes for two. Returns (stored, number of changes, largest
-    new priority); nothing is stored if not."""
+def _take_write_back(counts, drawn_key, slots, values, pending_slots, pending_values) -> tuple[bool, float]:
+    """Keep a batch's new priorities, drawn by rank (the copies of a slot are neighbours), to be stored
+    with the next draw: if the slots are those of the last recorded draw, every value is finite and no
+    slot has more than two copies. The two copies of a slot get their mean, $(v_1 + v_2) / 2$ in float64,
+    which is what `dnper_edu.replay.merge_duplicates` computes for two. Returns (kept, largest new
+    priority); nothing is kept if not."""
     m = slots.shape[0]
-    if not _drew(counts, drawn_key, slots):  # (a guard: RankBasedReplay checks it before, with the NaNs)
-        return False, counts[1], 0.0
+    if not _drew(counts, drawn_key, slots):  # (a guard: RankBasedReplay checks the arrays' kind before)
+        return False, 0.0
     for t in range(m):
         if not np.isfinite(values[t]):
-            return False, counts[1], 0.0
-    once = np.empty(m, dtype=np.int64)
-    mean = np.empty(m, dtype=np.float64)
+            return False, 0.0
+    largest = -np.inf
     k = t = 0
     while t < m:
         s = slots[t]
         if t + 1 < m and slots[t + 1] == s:
             if t + 2 < m and slots[t + 2] == s:
-                return False, counts[1], 0.0
-            once[k], mean[k] = s, (np.float64(values[t]) + np.float64(values[t + 1])) / 2.0
+                return False, 0.0
+            value = (np.float64(values[t]) + np.float64(values[t + 1])) / 2.0
             t += 2
         else:
-            once[k], mean[k] = s, values[t]
+            value = np.float64(values[t])
             t += 1
+        pending_slots[k], pending_values[k] = s, value
+        largest = max(largest, value)
         k += 1
-    # (the slots of the recorded draw, each once: distinct stored slots, no check needed)
-    nc, largest = _change(base, changes, below, holes, is_change, mark, counts, drawn_key, drawn_at, once[:k],
-                          mean[:k], priority, True, False)
-    return True, nc, largest
+    counts[PENDING] = k
+    return True, largest
+
+
+@njit(cache=True, nogil=True)
+def _store_pending(buffers, changes, below, holes, is_change, mark, counts, drawn_key, drawn_at, pending_slots,
+                   pending_values, new_slot, new_value, priority, fold_factor, size) -> None:
+    r"""Store what waits: the write-back kept by `_take_write_back` (its slots come from the recorded draw,
+    each once: distinct stored slots, no check needed), then a new transition's priority (``new_slot``
+    ``-1``: none); fold if the changes outnumber ``fold_factor`` $\sqrt{S}$."""
+    base = buffers[counts[WHICH]]
+    k = counts[PENDING]
+    if k:
+        counts[PENDING] = 0
+        _change(base, changes, below, holes, is_change, mark, counts, drawn_key, drawn_at, pending_slots[:k],
+                pending_values[:k], priority, True, False)
+    if new_slot >= 0:
+        _change(base, changes, below, holes, is_change, mark, counts, drawn_key, drawn_at,
+                np.full(1, new_slot, dtype=np.int64), np.full(1, new_value, dtype=np.float64), priority, True, False)
+    if counts[1] > fold_factor * math.sqrt(size):
+        _fold(base, buffers[1 - counts[WHICH]], changes, below, holes, is_change, counts)
+        counts[WHICH] = 1 - counts[WHICH]
 
 
 @njit(cache=True, nogil=True)
@@ -342,6 +356,66 @@ def _slots_at(base, changes, below, holes, counts, rank_index, slots, drawn_key,
     counts[3] = rank_index.shape[0] if record else 0
 
 
+@njit(cache=True, nogil=True)
+def _count_at_most(cumulative, n, x, lo) -> int:
+    """``searchsorted(cumulative[:n], x, side="right")``, knowing that the answer is at least ``lo``."""
+    hi = n
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if cumulative[mid] <= x:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@njit(cache=True, nogil=True)
+def _count_at_most_on_grid(padded, table, grid, width, u, x) -> int:
+    r"""`InverseCDF.count_at_most` of one $u$: the table's answer at the grid point below $u$, plus the
+    cumulative values $\le x$ in the ``width`` after it."""
+    start = table[min(int(u * grid), grid - 1)]
+    count = start
+    for k in range(width):
+        if padded[start + k] <= x:
+            count += 1
+    return count
+
+
+@njit(cache=True, nogil=True)
+def _draw(buffers, changes, below, holes, is_change, mark, counts, drawn_key, drawn_at, pending_slots,
+          pending_values, new_slot, new_value, priority, fold_factor, size, cumulative, d_alpha, padded, table,
+          grid, width, random):
+    r"""One batch of rank-based replay, after storing what waits (`_store_pending`): for each segment $k$
+    of $M$, $u_k = (k + \text{random}_k) / M$ (`dnper_edu.replay.stratified_uniforms`), its 0-based rank
+    (`dnper_edu.replay.inverse_cdf`, through the grid of `InverseCDF` if ``width`` > 0), the rank
+    (1-based), $P$ of eq. (12) from the table ``d_alpha`` $= k^{-\alpha}$, and the slot that holds the rank
+    (`_slots_at`). Every number is computed as the NumPy functions compute it, to the bit (a test
+    compares them)."""
+    _store_pending(buffers, changes, below, holes, is_change, mark, counts, drawn_key, drawn_at, pending_slots,
+                   pending_values, new_slot, new_value, priority, fold_factor, size)
+    m = random.shape[0]
+    n = size
+    total = cumulative[n - 1]
+    u = np.empty(m, dtype=np.float64)
+    rank_index = np.empty(m, dtype=np.int64)
+    ranks = np.empty(m, dtype=np.int64)
+    probabilities = np.empty(m, dtype=np.float64)
+    slots = np.empty(m, dtype=np.int64)
+    lo = 0
+    for t in range(m):
+        u[t] = (t + random[t]) / m
+        x = u[t] * total
+        if width > 0:
+            found = _count_at_most_on_grid(padded, table, grid, width, u[t], x)
+        else:  # (u grows with t, so each search starts where the last one ended)
+            lo = found = _count_at_most(cumulative, n, x, lo)
+        rank_index[t] = min(found, n - 1)
+        ranks[t] = rank_index[t] + 1
+        probabilities[t] = d_alpha[rank_index[t]] / total
+    _slots_at(buffers[counts[WHICH]], changes, below, holes, counts, rank_index, slots, drawn_key, drawn_at)
+    return u, ranks, probabilities, slots
+
+
 class RankOrder:
     r"""The exact order of ``priority[:size]`` by key $(-p_j, j)$, updated incrementally.
 
@@ -350,6 +424,10 @@ class RankOrder:
             new priorities there and calls `changed`, or it hands them to `assign`, which writes them.
         fold_factor: the changes are folded into the base when there are more than
             ``fold_factor * sqrt(S)`` of them. Only speed depends on it.
+
+    A write-back of the batch just drawn (`defer_write_back`) and a new transition (`defer_one`) may
+    wait: `draw` stores them and draws in one compiled call, and every other method stores them first
+    (`flush`). The result is the same as storing each at once; only the number of calls differs.
     """
 
     def __init__(self, priority: np.ndarray, fold_factor: float = 3.0) -> None:
@@ -358,17 +436,22 @@ class RankOrder:
         self.capacity = capacity = priority.shape[0]
         self.fold_factor = float(fold_factor)
         self.size = 0
-        # the base lives in one of two buffers; a fold writes the merged order into the other one
-        self._buffers = (np.zeros(capacity, dtype=np.complex128), np.zeros(capacity, dtype=np.complex128))
-        self._which = 0
+        # the base lives in one of two buffers (counts[WHICH]); a fold writes the merged order into the other
+        self._buffers = np.zeros((2, capacity), dtype=np.complex128)
         self._changes = np.zeros(capacity, dtype=np.complex128)  # current keys of the changes, sorted
         self._below = np.zeros(capacity, dtype=np.int64)  # base entries (holes too) before each change
         self._holes = np.zeros(capacity, dtype=np.int64)  # base positions of stale entries, sorted
         self._is_change = np.zeros(capacity, dtype=np.bool_)
         self._mark = np.zeros(capacity, dtype=np.bool_)  # scratch: the slots of one call, to refuse repeats
-        self._counts = np.zeros(4, dtype=np.int64)  # base size, changes, holes, recorded draws
-        self._drawn_key = np.zeros(min(capacity, 4096), dtype=np.complex128)  # the last batch's keys ...
-        self._drawn_at = np.zeros(min(capacity, 4096), dtype=np.int64)  # ... and base positions (-1: a change)
+        # base size, changes, holes, recorded draws, which buffer holds the base, write-back rows waiting
+        self._counts = np.zeros(6, dtype=np.int64)
+        recorded = min(capacity, 4096)
+        self._drawn_key = np.zeros(recorded, dtype=np.complex128)  # the last batch's keys ...
+        self._drawn_at = np.zeros(recorded, dtype=np.int64)  # ... and base positions (-1: a change)
+        self._pending_slots = np.zeros(recorded, dtype=np.int64)  # a write-back waiting for the next draw ...
+        self._pending_values = np.zeros(recorded, dtype=np.float64)  # ... each slot once, copies averaged
+        self._waiting = False  # a write-back or a new transition waits
+        self._new_slot, self._new_value = -1, 0.0  # the new transition waiting (slot -1: none)
 
     def key(self, slots: np.ndarray, priorities: np.ndarray) -> np.ndarray:
         r"""The sort key $-p_j + j\,i$ of each slot (complex numbers sort by real part, then imaginary)."""
@@ -377,7 +460,7 @@ class RankOrder:
     @property
     def base(self) -> np.ndarray:
         """The base: every key at the last fold, sorted (stale ones included)."""
-        return self._buffers[self._which][: self._counts[0]]
+        return self._buffers[self._counts[WHICH]][: self._counts[0]]
 
     @property
     def changes(self) -> np.ndarray:
@@ -394,37 +477,52 @@ class RankOrder:
         """``slots`` (distinct, an int64 array) now hold new priorities; ``old_priorities`` (float64,
         same shape) are the ones they held before; ``size`` is the number of stored slots $S$ now. The
         stored slots are always ``0 .. size - 1``, as in a ring buffer that fills its slots in order."""
+        self.flush()
         self._after(size, *_change(*self._lists(), slots, old_priorities, self.priority, False, True))
 
     def assign(self, slots: np.ndarray, priorities: np.ndarray, size: int) -> float:
         """Store new ``priorities`` (float64) for ``slots`` (distinct, int64) in the priority array, and
         bring them into the order (`changed`, with the old priorities read as they are overwritten).
         Returns the largest of ``priorities``."""
+        self.flush()
         return self._after(size, *_change(*self._lists(), slots, priorities, self.priority, True, True))
 
-    def write_back(self, slots: np.ndarray, priorities: np.ndarray, size: int) -> tuple[bool, float]:
-        """`assign` for the write-back of the batch of the last `slots_at`: the copies of a slot are
-        neighbours, and two copies get their mean. Stores nothing (and returns ``(False, 0.0)``) unless
-        ``slots`` are exactly the slots that draw returned (and it was recorded: ranks in order, at most
-        4 096), every priority is finite and no slot has three copies or more; else returns
-        ``(True, largest priority)``."""
-        stored, n_changes, largest = _write_back(*self._lists(), slots, priorities, self.priority)
-        if stored:
-            self._after(size, n_changes, largest)
-        return stored, largest
+    def defer_write_back(self, slots: np.ndarray, priorities: np.ndarray) -> tuple[bool, float]:
+        """`assign` for the write-back of the batch of the last `slots_at` or `draw`, stored with the next
+        draw: the copies of a slot are neighbours, and two copies get their mean. Keeps nothing (and
+        returns ``(False, 0.0)``) unless ``slots`` are exactly the slots that draw returned (and it was
+        recorded: ranks in order, at most 4 096), every priority is finite and no slot has three copies
+        or more; else returns ``(True, largest priority stored)``. The arrays are copied."""
+        self.flush()
+        kept, largest = _take_write_back(self._counts, self._drawn_key, slots, priorities, self._pending_slots,
+                                         self._pending_values)
+        self._waiting = kept
+        return kept, largest
 
-    def drew(self, slots: np.ndarray) -> bool:
-        """Whether ``slots`` are exactly what the last `slots_at` returned (and it was recorded: ranks in
-        order, at most 4 096 of them), unchanged since."""
-        return _drew(self._counts, self._drawn_key, slots)
+    def defer_one(self, slot: int, priority: float, size: int) -> None:
+        """`assign` for one slot (a new transition's priority), stored with the next draw or read."""
+        if self._new_slot >= 0:  # (two in a row: the first goes in now)
+            self.flush()
+        self._new_slot, self._new_value = int(slot), float(priority)
+        self.size = size
+        self._waiting = True
 
-    def assign_one(self, slot: int, priority: float, size: int) -> None:
-        """`assign` for one slot."""
-        self._after(size, *_change_one(*self._lists(), slot, priority, self.priority))
+    def flush(self) -> None:
+        """Store what waits (a write-back, a new transition)."""
+        if self._waiting:
+            _store_pending(*self._state(), self._new_slot, self._new_value, self.priority, self.fold_factor,
+                           self.size)
+            self._waiting, self._new_slot = False, -1
 
     def _lists(self) -> tuple[np.ndarray, ...]:
-        return (self._buffers[self._which], self._changes, self._below, self._holes, self._is_change, self._mark,
-                self._counts, self._drawn_key, self._drawn_at)
+        """The arrays of `_change`, with the buffer that holds the base."""
+        return (self._buffers[self._counts[WHICH]], self._changes, self._below, self._holes, self._is_change,
+                self._mark, self._counts, self._drawn_key, self._drawn_at)
+
+    def _state(self) -> tuple[np.ndarray, ...]:
+        """The arrays of `_store_pending` and `_draw`, with both buffers."""
+        return (self._buffers, self._changes, self._below, self._holes, self._is_change, self._mark,
+                self._counts, self._drawn_key, self._drawn_at, self._pending_slots, self._pending_values)
 
     def _after(self, size: int, n_changes: int, largest: float) -> float:
         self.size = size
@@ -434,30 +532,52 @@ class RankOrder:
 
     def rebuild(self, size: int) -> None:
         """Sort everything afresh (after loading a checkpoint): the base is then the whole order."""
+        self._waiting, self._new_slot, self._counts[PENDING] = False, -1, 0  # (the buffer stored them first)
         self.size = int(size)
         self._is_change[:] = False
-        base = self._buffers[self._which]
+        base = self._buffers[self._counts[WHICH]]
         base[: self.size] = np.sort(self.key(np.arange(self.size), self.priority[: self.size]))
-        self._counts[:] = (self.size, 0, 0, 0)
+        self._counts[:4] = (self.size, 0, 0, 0)
 
     # -- answering ------------------------------------------------------------------------------
     def slots_at(self, rank_index: np.ndarray) -> np.ndarray:
         """The slots at 0-based ranks ``rank_index`` (rank 1 is index 0) under the current priorities."""
+        self.flush()
         slots = np.empty(rank_index.shape[0], dtype=np.int64)
-        _slots_at(self._buffers[self._which], self._changes, self._below, self._holes, self._counts,
+        _slots_at(self._buffers[self._counts[WHICH]], self._changes, self._below, self._holes, self._counts,
                   rank_index, slots, self._drawn_key, self._drawn_at)
         return slots
 
+    def draw(
+        self, random: np.ndarray, cumulative: np.ndarray, d_alpha: np.ndarray, grid: InverseCDF | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        r"""Store what waits, then draw one batch of eq. (12) over the ``size`` stored: returns
+        ``(u, ranks, probabilities, slots)``, each of shape ``(M,)`` for ``random`` of shape ``(M,)``
+        (the generator's uniforms in $[0, 1)$), exactly as `dnper_edu.replay.SortedRankReplay` draws
+        them from the same uniforms. ``cumulative`` and ``d_alpha`` are $\sum_{i \le k} i^{-lpha}$
+        and $k^{-lpha}$ for $k = 1 ..$ capacity; ``grid`` an `InverseCDF` of the full buffer's
+        ``cumulative``, or ``None`` for binary searches."""
+        padded, table, points, width = _NO_GRID if grid is None else (grid.padded, grid.table, grid.grid, grid.width)
+        out = _draw(*self._state(), self._new_slot, self._new_value, self.priority, self.fold_factor, self.size,
+                    cumulative, d_alpha, padded, table, points, width, random)
+        self._waiting, self._new_slot = False, -1
+        return out
+
     def order(self) -> np.ndarray:
         """Every stored slot from rank 1 to rank $S$ (folds the changes in first)."""
+        self.flush()
         if self._counts[1] or self._counts[2]:
             self._fold()
         return self.base.imag.astype(np.int64)
 
     def _fold(self) -> None:
-        base, out = self._buffers[self._which], self._buffers[1 - self._which]
-        _fold(base, out, self._changes, self._below, self._holes, self._is_change, self._counts)
-        self._which = 1 - self._which
+        which = self._counts[WHICH]
+        _fold(self._buffers[which], self._buffers[1 - which], self._changes, self._below, self._holes,
+              self._is_change, self._counts)
+        self._counts[WHICH] = 1 - which
+
+
+_NO_GRID = (np.zeros(1), np.zeros(1, dtype=np.int64), 1, 0)  # (draws by binary search)
 
 
 class InverseCDF:
@@ -478,18 +598,23 @@ class InverseCDF:
         width = int(np.diff(self.table).max())
         self.cumulative = cumulative
         self.width = width if width <= max_width else 0
-        if self.width:  # padded, so that every stretch can be read as one row
-            self._padded = np.concatenate((cumulative, np.full(self.width, np.inf)))
-            self._columns = np.arange(self.width)
+        # padded, so that every stretch can be read whole
+        self.padded = np.concatenate((cumulative, np.full(self.width, np.inf))) if self.width else cumulative
 
     def count_at_most(self, u: np.ndarray) -> np.ndarray:
         r"""$\#\{k : \text{cumulative}_k \le u \cdot \text{total}\}$ for each $u \in [0, 1)$."""
         x = u * self.total
         if not self.width:
             return self.cumulative.searchsorted(x, side="right")
-        start = self.table[np.minimum((u * self.grid).astype(np.int64), self.grid - 1)]
-        return start + (self._padded[start[:, None] + self._columns] <= x[:, None]).sum(axis=1)
+        return _count_at_most_on_grid_each(self.padded, self.table, self.grid, self.width, u, x)
 
+
+@njit(cache=True, nogil=True)
+def _count_at_most_on_grid_each(padded, table, grid, width, u, x) -> np.ndarray:
+    out = np.empty(u.shape[0], dtype=np.int64)
+    for t in range(u.shape[0]):
+        out[t] = _count_at_most_on_grid(padded, table, grid, width, u[t], x[t])
+    return out
 
 
 def sorted_order(priority: np.ndarray, size: int) -> np.ndarray:

@@ -36,8 +36,8 @@ Two samplers draw exactly the same batches:
 * `RankBasedReplay`, the one training uses: the same order, kept up to date by
   `dnper_edu.rank_order.RankOrder` for the few priorities that change between batches. Exact
   too (a test draws identical batches from both), at about the cost of the changes. It checks a
-  write-back of priorities at once and stores it at the buffer's next use (an add, a draw, a read),
-  through one compiled call (``RankOrder.write_back``).
+  write-back of priorities at once and stores it, with the next new transition, in the compiled call
+  that draws the next batch (``RankOrder.draw``), or at the first read of the priorities before that.
 """
 
 from __future__ import annotations
@@ -313,14 +313,9 @@ class SortedRankReplay(UniformReplay):
         n = self.size
         if n == 0:
             raise ValueError("cannot sample from an empty replay buffer")
-        cum = self._cum_d_alpha[:n]
-        u = stratified_uniforms(batch_size, self.rng)  # one per segment
-        rank_index = self._ranks_of(cum, u)  # = stratified_ranks(cum, batch_size, rng)
-        self.last_uniforms = u
-        ranks = rank_index + 1
-        probabilities = self._probabilities_of(ranks, cum)  # eq. (12)
+        u, ranks, probabilities, indices = self._draw(batch_size)
         weights = importance_weights(probabilities, n, beta)  # eq. (13)
-        indices = self._slots_at(rank_index)
+        self.last_uniforms = u
         self.last_weights, self.last_ranks, self.last_probabilities = weights, ranks, probabilities
         return self._gather(
             indices,
@@ -329,6 +324,16 @@ class SortedRankReplay(UniformReplay):
             probabilities=probabilities,
             uniforms=u,
         )
+
+    def _draw(self, batch_size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        r"""The draw of eq. (12): the uniform $u$ of each segment, the rank (1 = highest priority) it
+        falls on, that rank's probability $P$ and the slot that holds the rank, each of shape ``(M,)``."""
+        cum = self._cum_d_alpha[: self.size]
+        u = stratified_uniforms(batch_size, self.rng)  # one per segment
+        rank_index = self._ranks_of(cum, u)  # = stratified_ranks(cum, batch_size, rng)
+        ranks = rank_index + 1
+        probabilities = self._probabilities_of(ranks, cum)  # eq. (12)
+        return u, ranks, probabilities, self._slots_at(rank_index)
 
     def set_alpha(self, alpha: float) -> None:
         r"""A new $\alpha$ for the next batch (eq. 12's weights are recomputed)."""
@@ -428,29 +433,28 @@ class RankBasedReplay(SortedRankReplay):
 
     A `dnper_edu.rank_order.RankOrder` keeps the exact order of the priorities up to date from the
     slots written since the last batch (the new transition, the 64 written back), so a batch costs
-    about $O(\sqrt{S})$ instead of $O(S \log S)$. Same arguments as `SortedRankReplay`. A full buffer
-    reads $P$ of eq. (12) from a table of every rank, built once by `rank_probabilities` (the same
-    numbers as computing them per batch; a test compares them).
+    about $O(\sqrt{S})$ instead of $O(S \log S)$. Same arguments as `SortedRankReplay`.
 
-    `update_priorities` checks the write-back at once (a NaN is refused by that call) but stores it when
-    the buffer is next used: the next `add`, `sample`, or any read of ``priority``, ``max_priority``,
-    `priorities`, `ranks`, `probabilities` or a checkpoint. Nothing can tell the difference, except the
-    clock: the write-back then runs next to the draw that follows, which made the NumPy version of this
-    sampler faster and the compiled one no slower (``docs/performance.md``). The two arrays are copied,
-    so reusing them after the call changes nothing stored. (One thing does tell: a reference to the
-    ``priority`` array kept from before the write-back shows it only after the next use. Read
-    ``buffer.priority`` afresh, as every caller here does. Nor is the buffer for two threads at once: a
-    read may write.)
+    What training calls, one step at a time, is arranged so that the order costs one compiled call:
 
-    The write-back of a batch this buffer just drew is stored by `RankOrder.write_back`, one compiled
-    call that averages the two copies of a slot drawn twice (the float64 sum of the two, halved: what
-    `merge_duplicates` computes for two, to the bit) and stores them with the order. Anything else (a
-    slot drawn three times or more, slots the caller chose or changed, a list of numbers) takes
-    `SortedRankReplay`'s checked path: `merge_duplicates`, then `RankOrder.assign`.
+    * `update_priorities` of the batch just drawn checks the new priorities at once (a NaN is refused
+      by that call), averages the copies of a slot drawn twice (the float64 sum of the two, halved:
+      what `merge_duplicates` computes for two, to the bit), copies them and keeps them;
+    * `add` keeps the new transition's priority (the maximum, as in `SortedRankReplay.add`);
+    * `sample` stores both and draws, in `RankOrder.draw`: the uniforms, ranks, $P$ of eq. (12) (from
+      a table of $k^{-\alpha}$ built by `rank_weights`) and slots, the numbers `SortedRankReplay._draw`
+      computes, to the bit (tests compare them). Eq. (13) is `importance_weights`, as there.
+
+    Any read of the priorities (``priority``, `priorities`, `ranks`, `probabilities`, a checkpoint)
+    stores what waits first, so nothing can tell the difference, except the clock. (One thing does
+    tell: a reference to the ``priority`` array kept from before shows a write-back only after the next
+    draw or read. Read ``buffer.priority`` afresh, as every caller here does. Nor is the buffer for two
+    threads at once: a read may write.) Anything else (a slot drawn three times or more, slots the
+    caller chose or changed, a list of numbers) takes `SortedRankReplay`'s checked path at once:
+    `merge_duplicates`, then `RankOrder.assign`.
     """
 
     sampler = "indexed"
-    _pending: tuple[np.ndarray, np.ndarray] | None = None  # a checked write-back of the last batch, not yet stored
 
     def __init__(
         self, capacity: int, obs_dim: int, act_dim: int, alpha: float = 0.7, seed: int | None = None
@@ -459,9 +463,9 @@ class RankBasedReplay(SortedRankReplay):
         self._order = RankOrder(self._priority)
         self.inverse_cdf_min = 2**16  # from this capacity on, a full buffer draws through InverseCDF
         self._inverse_cdf: InverseCDF | None = None
-        self._full_probabilities: np.ndarray | None = None  # P of every rank in a full buffer
+        self._d_alpha = rank_weights(self.capacity, self.alpha)  # k^-alpha of every rank (eq. 12's numerator)
 
-    # every read of the priorities stores a pending write-back first
+    # every read of the priorities stores what waits first
     @property
     def priority(self) -> np.ndarray:
         """The priority of every slot, shape ``(capacity,)`` (as in `SortedRankReplay`)."""
@@ -473,75 +477,42 @@ class RankBasedReplay(SortedRankReplay):
         self.flush()
         self._priority = value
 
-    @property
-    def max_priority(self) -> float:
-        """The largest priority ever stored (as in `SortedRankReplay`)."""
-        self.flush()
-        return self._max_priority
-
-    @max_priority.setter
-    def max_priority(self, value: float) -> None:
-        self.flush()
-        self._max_priority = value
-
     def update_priorities(self, indices: np.ndarray, priorities: np.ndarray) -> None:
-        r"""`SortedRankReplay.update_priorities`, the same numbers: checked now, stored when the buffer
-        is next used (a batch just drawn, through one compiled call)."""
-        self.flush()  # (two write-backs in a row: the first goes in now)
+        r"""`SortedRankReplay.update_priorities`, the same numbers: checked now, stored with the next draw
+        (the write-back of the batch just drawn) or at once (anything else)."""
         if (
             indices is self.last_indices
             and isinstance(priorities, np.ndarray)
             and priorities.shape == indices.shape
             and priorities.dtype in (np.float32, np.float64)
-            and math.isfinite(priorities.sum())  # (finite values of float32 or float64 size: no NaN, no infinity)
-            and self._order.drew(indices)  # (not changed by the caller since the draw)
         ):
-            self._pending = (indices.copy(), priorities.copy())
-        else:
-            self._write(*self._checked(indices, priorities))
+            kept, largest = self._order.defer_write_back(indices, priorities)  # (if unchanged since the draw)
+            if kept:
+                self.max_priority = max(self.max_priority, largest)
+                return
+        self._write(*self._checked(indices, priorities))
 
     def flush(self) -> None:
-        """Store the pending write-back, if there is one."""
-        pending, self._pending = self._pending, None
-        if pending is None:
-            return
-        indices, priorities = pending
-        stored, largest = self._order.write_back(indices, priorities, self.size)
-        if stored:
-            self._max_priority = max(self._max_priority, largest)
-        else:  # a slot drawn three times or more (or slots changed by the caller): merge_duplicates
-            self._write(*self._checked(indices, priorities))
+        """Store what waits: the last write-back, a new transition's priority."""
+        if hasattr(self, "_order"):
+            self._order.flush()
 
-    def sample(self, batch_size: int, beta: float = 1.0) -> Batch:
-        self.flush()  # (the order reads the priority array itself)
-        return super().sample(batch_size, beta)
+    def _draw(self, batch_size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """`SortedRankReplay._draw` in one compiled call (`RankOrder.draw`), which also stores what
+        waits: the same numbers from the same generator."""
+        grid = None
+        if self.size == self.capacity and self.capacity >= self.inverse_cdf_min:
+            if self._inverse_cdf is None:
+                self._inverse_cdf = InverseCDF(self._cum_d_alpha)
+            grid = self._inverse_cdf
+        return self._order.draw(self.rng.random(batch_size), self._cum_d_alpha, self._d_alpha, grid)
 
     def set_alpha(self, alpha: float) -> None:
         super().set_alpha(alpha)
+        self._d_alpha = rank_weights(self.capacity, self.alpha)
         self._inverse_cdf = None
-        self._full_probabilities = None
-
-    def _probabilities_of(self, ranks: np.ndarray, cumulative: np.ndarray) -> np.ndarray:
-        """`rank_probabilities` of the drawn ranks; in a full buffer, read from a table of all of them
-        (built once by `rank_probabilities` itself: the same numbers, two small NumPy operations per batch instead
-        of three)."""
-        n = cumulative.shape[0]
-        if n != self.capacity:
-            return super()._probabilities_of(ranks, cumulative)
-        if self._full_probabilities is None:
-            self._full_probabilities = super()._probabilities_of(np.arange(1, n + 1), cumulative)
-        return self._full_probabilities[ranks - 1]
-
-    def _ranks_of(self, cumulative: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """`inverse_cdf`; in a full buffer of at least ``inverse_cdf_min`` slots, through a table."""
-        if self.size != self.capacity or self.capacity < self.inverse_cdf_min:
-            return inverse_cdf(cumulative, u)
-        if self._inverse_cdf is None:
-            self._inverse_cdf = InverseCDF(cumulative)
-        return np.minimum(self._inverse_cdf.count_at_most(u), cumulative.shape[0] - 1)
 
     def sorted_slots(self) -> np.ndarray:
-        self.flush()
         return self._order.order()
 
     def _slots_at(self, rank_index: np.ndarray) -> np.ndarray:
@@ -551,7 +522,7 @@ class RankBasedReplay(SortedRankReplay):
         return self._order.assign(slots, values, self.size)  # writes priority[slots] and keeps the order
 
     def _store_one(self, slot: int, value: float) -> None:
-        self._order.assign_one(slot, value, self.size)
+        self._order.defer_one(slot, value, self.size)  # (stored with the next draw, or read)
 
     def load_state_dict(self, state: dict) -> None:
         self.flush()  # as the reference has it: the write-back went in before (a refused checkpoint keeps it)

@@ -249,21 +249,23 @@ def test_an_empty_write_back_changes_nothing():
 
 
 @pytest.mark.parametrize("capacity, alpha", [(10_000, 0.7), (777, 0.33), (64, 1.0)])
-def test_a_full_buffers_probability_table_is_eq12_computed_per_batch(capacity, alpha):
-    """A full buffer reads P of eq. 12 from a table built once: the same numbers as computing it."""
+def test_the_compiled_draw_reads_eq12_as_computed_per_batch(capacity, alpha):
+    """The compiled draw reads P of eq. 12 from a table of k^-alpha built once: the same numbers as
+    computing them per batch, in a buffer filling up and in a full one."""
     from dnper_edu.replay import RankBasedReplay, rank_probabilities, rank_weights
 
     buffer = RankBasedReplay(capacity, 1, 1, alpha=alpha, seed=0)
-    for i in range(capacity):
-        buffer.add(np.zeros(1), np.zeros(1), float(i), np.zeros(1), False)
-    normaliser = np.cumsum(rank_weights(capacity, alpha))[-1]
     rng = np.random.default_rng(1)
-    for _ in range(50):
-        batch = buffer.sample(32)
-        assert (batch.probabilities == rank_probabilities(capacity, alpha, batch.ranks, normaliser=normaliser)).all()
-        buffer.update_priorities(batch.indices, rng.normal(size=32))
-    ranks = np.arange(1, capacity + 1)
-    assert (buffer._full_probabilities == rank_probabilities(capacity, alpha, ranks, normaliser=normaliser)).all()
+    for i in range(capacity + 50):
+        buffer.add(np.zeros(1), np.zeros(1), float(i), np.zeros(1), False)
+        if i % 7 == 0 or i >= capacity:
+            n = len(buffer)
+            batch = buffer.sample(32)
+            normaliser = np.cumsum(rank_weights(capacity, alpha))[n - 1]
+            assert (batch.probabilities == rank_probabilities(n, alpha, batch.ranks, normaliser=normaliser)).all()
+            buffer.update_priorities(batch.indices, rng.normal(size=32))
+    ranks = rng.integers(1, capacity + 1, size=500)
+    assert (buffer._d_alpha[ranks - 1] == np.asarray(ranks, dtype=np.float64) ** -alpha).all()
     buffer.set_alpha(alpha / 2)  # a new alpha is a new table
     batch = buffer.sample(32)
     assert np.allclose(batch.probabilities, rank_probabilities(capacity, alpha / 2, batch.ranks))
