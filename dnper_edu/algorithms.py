@@ -32,7 +32,7 @@ from .errors import ConfigError, NumericalError
 from .losses import actor_loss, critic_loss
 from .networks import Actor, Critics
 from .optim import AdamStep, zero_grad
-from .priority import dnper_priority, td_priority
+from .priority import dnper_priority, priority_from_targets, td_priority
 from .replay import RankBasedReplay, SortedRankReplay, UniformReplay
 from .seeding import torch_generator
 from .targets import Array, clipped_target, soft_update, target_actions, td_error, td_target
@@ -210,9 +210,9 @@ class Agent:
                 with torch.no_grad():
                     delta = td_error(y_i, q.detach())  # eq. (10)
                     priority = self.priority_fn(delta, batch.reward).numpy()  # eq. (14) or |delta| + eps
-            else:  # the same functions on NumPy views of the same tensors: the same float32 numbers
-                delta = td_error(y_i.numpy(), q.detach().numpy())
-                priority = self.priority_fn(delta, batch.reward.numpy())
+            else:  # the same equations in one compiled call on NumPy views of the same tensors: the same numbers
+                priority = priority_from_targets(y_i.numpy(), q.detach().numpy(), batch.reward.numpy(),
+                                                 cfg.priority_eps, spec.priority == "dnper")
             try:
                 buffer.update_priorities(batch.indices, priority)
             except FloatingPointError:
