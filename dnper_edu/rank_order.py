@@ -50,13 +50,13 @@ overwritten slot of a new transition) is found by a binary search.
 Python and compiled by [Numba](https://numba.pydata.org) (`@njit`). The NumPy version of this
 index needed dozens of small array operations per batch, each a few microseconds inside training,
 and it folded at every batch, rewriting the whole base (``docs/performance.md``, items 8 and 9,
-measures both). Compiled, the order costs a training step one call: `RankOrder.draw` stores what
-waited since the last batch (its write-back, kept and checked by `RankOrder.defer_write_back`, and the
-new transition of `RankOrder.defer_one`), folds if the changes grew past the threshold (about every
+measures both). Compiled, the order costs a training step two calls. `RankOrder.defer_write_back` checks
+and keeps the batch's write-back; `RankOrder.draw` stores what waited since the last batch (that
+write-back and the new transition of `RankOrder.defer_one`), folds if the changes grew past the threshold (about every
 sixth batch at $S = 10^4$), and draws: the uniforms, ranks and $P$ of eq. (12) as
 `dnper_edu.replay.SortedRankReplay` computes them, and the slots. In training every call costs a few
 microseconds before it does anything (its code and data are no longer in the processor's caches
-after PyTorch's update), so one call instead of a dozen is what pays.
+after PyTorch's update), so two calls instead of a dozen is what pays.
 
 A worked example: four stored slots with priorities $p = (5, 1, 3, 2)$ at the fold.
 
