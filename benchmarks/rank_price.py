@@ -119,8 +119,9 @@ def main() -> None:
              "(`add`, `sample`, `update_priorities`):\n\n")
     table += markdown_table(["replay", "steps/s", "relative to uniform (per round)", "us per step",
                              "in the buffer's calls", "outside them"], rows)
-    table += ("\nThe buffer's calls one by one, us per step (`add` includes storing the write-back that "
-              "rank-based replay defers to it; `update_priorities` is then only its check):\n\n")
+    table += ("\nThe buffer's calls one by one, us per step (rank-based replay's `sample` includes storing the "
+              "write-back and the new transition, which wait for the draw; `update_priorities` is then the "
+              "check that keeps the write-back):\n\n")
     table += markdown_table(["replay", *(f"`{k}`" for k in CALLS)],
                             [[label, *("-" if median(label, k) < 0.05 else f"{median(label, k):.0f}" for k in CALLS)]
                              for label in us])

@@ -82,8 +82,8 @@ from numba import njit
 WHICH, PENDING = 4, 5  # counts[4]: which of the two buffers holds the base; counts[5]: write-back rows waiting
 
 # The loops below are compiled by Numba (machine code, cached in __pycache__ after the first use).
-# Numba does not check indices: every public entry point checks what it is given (distinct stored
-# slots, ranks in range) before a loop relies on it.
+# Numba does not check indices: every public method of RankOrder checks what it is given (distinct
+# slots within the capacity, ranks in range, matching lengths) before a loop relies on it.
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -143,7 +143,8 @@ def _change(base, changes, below, holes, is_change, mark, counts, drawn_key, dra
     """Bring new priorities into the two lists. ``slots`` are distinct (checked first if ``check``).
     With ``store``, ``values`` are their new priorities, written into ``priority`` here; without,
     ``priority[slots]`` holds the new ones already and ``values`` are the old ones. Returns the number
-    of changes and the largest new priority. ``counts`` = (base size, changes, holes, drawn)."""
+    of changes and the largest new priority. ``counts`` = (base size, changes, holes, recorded draws,
+    which buffer holds the base, write-back rows waiting)."""
     nb, nc, nh, nd = counts[0], counts[1], counts[2], counts[3]
     m = slots.shape[0]
     if check:
@@ -317,6 +318,7 @@ def _slots_at(base, changes, below, holes, counts, rank_index, slots, drawn_key,
     """The slots at 0-based ranks ``rank_index`` in the merge of the base's live entries and the changes."""
     nb, nc, nh = counts[0], counts[1], counts[2]
     size = nb - nh + nc
+    counts[3] = 0  # (no record until the whole draw is done: a rank out of range below leaves none)
     merged = np.empty(nc, dtype=np.int64)  # m_i = i + l_i, with l_i the live base entries before change i
     hp = 0
     for i in range(nc):
@@ -427,7 +429,8 @@ class RankOrder:
 
     A write-back of the batch just drawn (`defer_write_back`) and a new transition (`defer_one`) may
     wait: `draw` stores them and draws in one compiled call, and every other method stores them first
-    (`flush`). The result is the same as storing each at once; only the number of calls differs.
+    (`flush`; `changed`, whose caller has written the priorities already, refuses instead). The result
+    is the same as storing each at once; only the number of calls differs.
     """
 
     def __init__(self, priority: np.ndarray, fold_factor: float = 3.0) -> None:
@@ -476,8 +479,11 @@ class RankOrder:
     def changed(self, slots: np.ndarray, old_priorities: np.ndarray, size: int) -> None:
         """``slots`` (distinct, an int64 array) now hold new priorities; ``old_priorities`` (float64,
         same shape) are the ones they held before; ``size`` is the number of stored slots $S$ now. The
-        stored slots are always ``0 .. size - 1``, as in a ring buffer that fills its slots in order."""
-        self.flush()
+        stored slots are always ``0 .. size - 1``, as in a ring buffer that fills its slots in order.
+        Call `flush` before writing ``priority`` if something waits (`defer_write_back`, `defer_one`)."""
+        if self._waiting:
+            raise RuntimeError("RankOrder.changed: a deferred write-back or new transition waits; call flush() "
+                               "before writing the priority array")
         self._after(size, *_change(*self._lists(), slots, old_priorities, self.priority, False, True))
 
     def assign(self, slots: np.ndarray, priorities: np.ndarray, size: int) -> float:
@@ -492,7 +498,9 @@ class RankOrder:
         draw: the copies of a slot are neighbours, and two copies get their mean. Keeps nothing (and
         returns ``(False, 0.0)``) unless ``slots`` are exactly the slots that draw returned (and it was
         recorded: ranks in order, at most 4 096), every priority is finite and no slot has three copies
-        or more; else returns ``(True, largest priority stored)``. The arrays are copied."""
+        or more; else returns ``(True, largest priority kept)``. The arrays are copied."""
+        if priorities.shape != slots.shape or slots.ndim != 1:
+            raise ValueError(f"RankOrder: one priority per slot, shape (B,): {slots.shape} and {priorities.shape}")
         self.flush()
         kept, largest = _take_write_back(self._counts, self._drawn_key, slots, priorities, self._pending_slots,
                                          self._pending_values)
@@ -501,6 +509,8 @@ class RankOrder:
 
     def defer_one(self, slot: int, priority: float, size: int) -> None:
         """`assign` for one slot (a new transition's priority), stored with the next draw or read."""
+        if not 0 <= slot < min(size, self.capacity):
+            raise ValueError(f"RankOrder: slot {slot} is not a stored slot (0 to {min(size, self.capacity) - 1})")
         if self._new_slot >= 0:  # (two in a row: the first goes in now)
             self.flush()
         self._new_slot, self._new_value = int(slot), float(priority)
@@ -554,14 +564,16 @@ class RankOrder:
         r"""Store what waits, then draw one batch of eq. (12) over the ``size`` stored: returns
         ``(u, ranks, probabilities, slots)``, each of shape ``(M,)`` for ``random`` of shape ``(M,)``
         (the generator's uniforms in $[0, 1)$), exactly as `dnper_edu.replay.SortedRankReplay` draws
-        them from the same uniforms. ``cumulative`` and ``d_alpha`` are $\sum_{i \le k} i^{-lpha}$
-        and $k^{-lpha}$ for $k = 1 ..$ capacity; ``grid`` an `InverseCDF` of the full buffer's
+        them from the same uniforms. ``cumulative`` and ``d_alpha`` are $\sum_{i \le k} i^{-\alpha}$
+        and $k^{-\alpha}$ for $k = 1 ..$ capacity; ``grid`` an `InverseCDF` of the full buffer's
         ``cumulative``, or ``None`` for binary searches."""
+        if not 0 < self.size <= min(cumulative.shape[0], d_alpha.shape[0]) or random.ndim != 1:
+            raise ValueError(f"RankOrder.draw: {self.size} stored, tables of {cumulative.shape[0]} and "
+                             f"{d_alpha.shape[0]} ranks, uniforms of shape {random.shape}")
         padded, table, points, width = _NO_GRID if grid is None else (grid.padded, grid.table, grid.grid, grid.width)
-        out = _draw(*self._state(), self._new_slot, self._new_value, self.priority, self.fold_factor, self.size,
-                    cumulative, d_alpha, padded, table, points, width, random)
-        self._waiting, self._new_slot = False, -1
-        return out
+        new_slot, self._waiting, self._new_slot = self._new_slot, False, -1  # (stored by the call, even if it raises)
+        return _draw(*self._state(), new_slot, self._new_value, self.priority, self.fold_factor, self.size,
+                     cumulative, d_alpha, padded, table, points, width, random)
 
     def order(self) -> np.ndarray:
         """Every stored slot from rank 1 to rank $S$ (folds the changes in first)."""

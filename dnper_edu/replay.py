@@ -256,13 +256,16 @@ class UniformReplay:
         }
 
     def load_state_dict(self, state: dict) -> None:
-        size = int(state["size"])
+        size, pos = int(state["size"]), int(state["pos"])
         data = state["data"].numpy()
         if size > self.capacity or data.shape != (size, self.data.shape[1]):
-            raise ValueError(f"checkpoint holds {tuple(data.shape)} transitions, this buffer takes "
+            raise CheckpointError(f"checkpoint holds {tuple(data.shape)} transitions, this buffer takes "
                              f"up to ({self.capacity}, {self.data.shape[1]})")
+        if not (pos == size < self.capacity or (size == self.capacity and 0 <= pos < size)):
+            raise CheckpointError(f"checkpoint's ring of {size} transitions (next slot {pos}) does not fit a buffer of "
+                             f"{self.capacity}: a ring that has wrapped resumes only in a buffer of its own size")
         self.data[:size] = data
-        self.size, self.pos = size, int(state["pos"])
+        self.size, self.pos = size, pos
         self.rng.bit_generator.state = state["rng"]
         self.last_indices = None  # a batch drawn before the load is not one of this buffer's now
 
@@ -422,8 +425,11 @@ class SortedRankReplay(UniformReplay):
                 "this checkpoint's replay buffer was written by the approximate rank sampler of dnper-edu 0.1 "
                 "and cannot be resumed exactly; start the run again"
             )
+        priority = state["priority"].numpy()
+        if priority.shape != (int(state["size"]),):
+            raise CheckpointError(f"checkpoint holds {priority.shape} priorities for {int(state['size'])} transitions")
         super().load_state_dict(state)
-        self.priority[: self.size] = state["priority"].numpy()
+        self.priority[: self.size] = priority
         self.max_priority = float(state["max_priority"])
 
 
@@ -435,7 +441,7 @@ class RankBasedReplay(SortedRankReplay):
     slots written since the last batch (the new transition, the 64 written back), so a batch costs
     about $O(\sqrt{S})$ instead of $O(S \log S)$. Same arguments as `SortedRankReplay`.
 
-    What training calls, one step at a time, is arranged so that the order costs one compiled call:
+    What training calls, one step at a time, is arranged so that the order costs two compiled calls:
 
     * `update_priorities` of the batch just drawn checks the new priorities at once (a NaN is refused
       by that call), averages the copies of a slot drawn twice (the float64 sum of the two, halved:
@@ -482,7 +488,7 @@ class RankBasedReplay(SortedRankReplay):
         (the write-back of the batch just drawn) or at once (anything else)."""
         if (
             indices is self.last_indices
-            and isinstance(priorities, np.ndarray)
+            and type(priorities) is np.ndarray  # (not a subclass: a masked array takes the checked path)
             and priorities.shape == indices.shape
             and priorities.dtype in (np.float32, np.float64)
         ):

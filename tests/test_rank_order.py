@@ -219,7 +219,7 @@ def test_a_write_back_keeps_its_values_if_the_caller_changes_the_arrays_afterwar
     a, b = ref.sample(8), fast.sample(8)
     priorities = np.arange(8, dtype=np.float32)
     ref.update_priorities(a.indices, priorities.copy())
-    fast.update_priorities(b.indices, priorities)  # stored at the next use ...
+    fast.update_priorities(b.indices, priorities)  # stored with the next draw or read ...
     priorities[:] = -99.0  # ... after the caller reuses its arrays
     b.indices[:] = 0
     np.testing.assert_array_equal(fast.priorities(), ref.priorities())
@@ -288,3 +288,74 @@ def test_a_batch_drawn_before_a_checkpoint_load_is_not_written_back_unchecked():
     with pytest.raises(IndexError, match="slots must be stored ones"):
         big.update_priorities(batch.indices, np.full(8, 100.0))
     assert sorted(big._slots_at(np.arange(5)).tolist()) == [0, 1, 2, 3, 4]
+
+
+def _filled_pair(capacity=8, seed=1):
+    ref, fast = SortedRankReplay(capacity, 2, 1, seed=seed), RankBasedReplay(capacity, 2, 1, seed=seed)
+    for buffer in (ref, fast):
+        for i in range(capacity):
+            add(buffer, i)
+        buffer.update_priorities(np.arange(capacity), np.arange(capacity, dtype=np.float64))
+    return ref, fast
+
+
+def test_a_draw_that_raises_leaves_no_record_for_a_write_back_to_trust():
+    """A rank out of range stops a draw part-way; the write-back of the batch before it, changed by the
+    caller so that one slot repeats apart, must not pass as a recorded draw (it would corrupt memory)."""
+    ref, fast = _filled_pair()
+    batches = [buffer.sample(3) for buffer in (ref, fast)]
+    for buffer, batch in zip((ref, fast), batches, strict=True):
+        with pytest.raises(IndexError):
+            buffer._slots_at(np.array([batch.ranks[2] - 1, 10**6]))
+        batch.indices[0] = batch.indices[2]
+        buffer.update_priorities(batch.indices, np.array([100.0, 50.0, 200.0]))
+    np.testing.assert_array_equal(fast.priorities(), ref.priorities())
+    np.testing.assert_array_equal(fast.ranks(), ref.ranks())
+    np.testing.assert_array_equal(fast.sample(8).indices, ref.sample(8).indices)
+
+
+def test_a_new_transition_must_be_a_stored_slot_and_changed_refuses_while_something_waits():
+    priority = np.array([5.0, 1.0, 3.0, 2.0])
+    order = RankOrder(priority)
+    order.rebuild(4)
+    for slot in (4, -1, 1000):
+        with pytest.raises(ValueError, match="not a stored slot"):
+            order.defer_one(slot, 9.0, 4)
+    order.defer_one(2, 9.0, 4)
+    priority[1] = 7.0
+    with pytest.raises(RuntimeError, match="call flush"):
+        order.changed(np.array([1]), np.array([1.0]), 4)
+    priority[1] = 1.0
+    order.flush()
+    np.testing.assert_array_equal(order.order(), sorted_order(priority, 4))
+    assert priority[2] == 9.0
+    with pytest.raises(ValueError, match="one priority per slot"):
+        order.defer_write_back(np.array([0, 1]), np.array([1.0]))
+
+
+def test_a_masked_array_write_back_is_stored_as_the_reference_stores_it():
+    ref, fast = _filled_pair()
+    for buffer in (ref, fast):
+        batch = buffer.sample(4)
+        buffer.update_priorities(batch.indices, np.ma.array([9.0, 8.0, 7.0, 6.0]))
+    np.testing.assert_array_equal(fast.priorities(), ref.priorities())
+
+
+@pytest.mark.parametrize("cls", [SortedRankReplay, RankBasedReplay])
+def test_a_checkpoint_that_does_not_fit_is_refused_and_leaves_the_buffer_as_it_was(cls):
+    small, big = cls(5, 2, 1, seed=0), cls(20, 2, 1, seed=0)
+    for i in range(7):  # a ring of 5 that has wrapped: the next slot is 2
+        add(small, i)
+    for i in range(3):
+        add(big, i)
+    before = big.state_dict()
+    with pytest.raises(CheckpointError, match="resumes only in a buffer of its own size"):
+        big.load_state_dict(small.state_dict())
+    bad = small.state_dict()
+    bad["priority"] = bad["priority"][:3]
+    with pytest.raises(CheckpointError, match="priorities for 5 transitions"):
+        small.load_state_dict(bad)
+    after = big.state_dict()
+    assert after["size"] == before["size"] == 3 and after["pos"] == before["pos"] == 3
+    assert torch.equal(after["priority"], before["priority"])
+    assert sorted(big.ranks().tolist()) == [1, 2, 3]

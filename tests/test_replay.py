@@ -161,7 +161,7 @@ def test_state_dict_round_trip():
 @pytest.mark.parametrize("read", ["priority", "max_priority", "priorities", "ranks", "probabilities", "state_dict",
                                   "sample", "add"])
 def test_a_write_back_is_seen_by_every_read(read):
-    """The fast buffer stores a write-back when it is next used: every read must see it."""
+    """The fast buffer stores a write-back with the next draw, or at a read before it: every read must see it."""
     buffers = [SortedRankReplay(8, 3, 1, seed=0), RankBasedReplay(8, 3, 1, seed=0)]
     seen = []
     for buffer in buffers:
