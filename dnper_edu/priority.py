@@ -71,14 +71,16 @@ def priority_from_targets(
     r"""`dnper_priority` (``with_reward``) or `td_priority` of $\delta_t$, eq. (10), in one call:
 
     $$
-    p_j = \sum_{i=1}^{K} |y_{i,j} - Q_i(s_j, a_j)| + r_j + \varepsilon
+    p_j = \underbrace{\sum_{i=1}^{K} |y_{i,j} - Q_i(s_j, a_j)|}_{\delta_j,\ \text{eq. (10)}} + r_j + \varepsilon
+    \qquad (14)
     $$
 
-    on float32 NumPy arrays, computed as ``dnper_priority(td_error(y, q), reward, eps)`` computes it,
-    to the bit: each subtraction, absolute value and addition is one correctly rounded float32
-    operation, in the same order, with $\varepsilon$ rounded to float32 as NumPy rounds a Python
-    float added to float32 numbers. One compiled call instead of five NumPy operations, each of which
-    costs a few microseconds inside training (``docs/performance.md``).
+    ($r_j$ only if ``with_reward``), on float32 NumPy arrays, computed as
+    ``dnper_priority(td_error(y, q), reward, eps)`` computes it, to the bit: each subtraction,
+    absolute value and addition is one correctly rounded float32 operation, in the same order, with
+    $\varepsilon$ rounded to float32 as NumPy rounds a Python float added to float32 numbers.
+    One compiled call instead of five NumPy operations, each of which costs a few microseconds inside
+    training (``docs/performance.md``).
 
     Args:
         y: targets $y_i$ (eq. 8-9), float32, shape ``(K, B)`` with $K \le 2$.

@@ -240,7 +240,7 @@ def _take_write_back(counts, drawn_key, slots, values, pending_slots, pending_va
     which is what `dnper_edu.replay.merge_duplicates` computes for two. Returns (kept, largest new
     priority); nothing is kept if not."""
     m = slots.shape[0]
-    if not _drew(counts, drawn_key, slots):  # (a guard: RankBasedReplay checks the arrays' kind before)
+    if not _drew(counts, drawn_key, slots):  # (then the slots may repeat apart or lie anywhere: not here)
         return False, 0.0
     for t in range(m):
         if not np.isfinite(values[t]):
@@ -279,9 +279,22 @@ def _store_pending(buffers, changes, below, holes, is_change, mark, counts, draw
     if new_slot >= 0:
         _change(base, changes, below, holes, is_change, mark, counts, drawn_key, drawn_at,
                 np.full(1, new_slot, dtype=np.int64), np.full(1, new_value, dtype=np.float64), priority, True, False)
-    if counts[1] > fold_factor * math.sqrt(size):
-        _fold(base, buffers[1 - counts[WHICH]], changes, below, holes, is_change, counts)
-        counts[WHICH] = 1 - counts[WHICH]
+    if _fold_due(counts[1], fold_factor, size):
+        _fold_over(buffers, changes, below, holes, is_change, counts)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _fold_due(n_changes, fold_factor, size) -> bool:
+    r"""The changes are folded into the base when there are more than ``fold_factor`` $\sqrt{S}$."""
+    return n_changes > fold_factor * math.sqrt(size)
+
+
+@njit(cache=True, nogil=True)
+def _fold_over(buffers, changes, below, holes, is_change, counts) -> None:
+    """`_fold` from the buffer that holds the base into the other one, which holds it from then on."""
+    which = counts[WHICH]
+    _fold(buffers[which], buffers[1 - which], changes, below, holes, is_change, counts)
+    counts[WHICH] = 1 - which
 
 
 @njit(cache=True, nogil=True)
@@ -536,7 +549,7 @@ class RankOrder:
 
     def _after(self, size: int, n_changes: int, largest: float) -> float:
         self.size = size
-        if n_changes > self.fold_factor * math.sqrt(size):
+        if _fold_due(n_changes, self.fold_factor, size):
             self._fold()
         return largest
 
@@ -583,10 +596,7 @@ class RankOrder:
         return self.base.imag.astype(np.int64)
 
     def _fold(self) -> None:
-        which = self._counts[WHICH]
-        _fold(self._buffers[which], self._buffers[1 - which], self._changes, self._below, self._holes,
-              self._is_change, self._counts)
-        self._counts[WHICH] = 1 - which
+        _fold_over(self._buffers, self._changes, self._below, self._holes, self._is_change, self._counts)
 
 
 _NO_GRID = (np.zeros(1), np.zeros(1, dtype=np.int64), 1, 0)  # (draws by binary search)

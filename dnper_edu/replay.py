@@ -260,10 +260,11 @@ class UniformReplay:
         data = state["data"].numpy()
         if size > self.capacity or data.shape != (size, self.data.shape[1]):
             raise CheckpointError(f"checkpoint holds {tuple(data.shape)} transitions, this buffer takes "
-                             f"up to ({self.capacity}, {self.data.shape[1]})")
+                                  f"up to ({self.capacity}, {self.data.shape[1]})")
         if not (pos == size < self.capacity or (size == self.capacity and 0 <= pos < size)):
-            raise CheckpointError(f"checkpoint's ring of {size} transitions (next slot {pos}) does not fit a buffer of "
-                             f"{self.capacity}: a ring that has wrapped resumes only in a buffer of its own size")
+            raise CheckpointError(f"checkpoint's ring of {size} transitions (next slot {pos}) does not fit a "
+                                  f"buffer of {self.capacity}: a ring that has wrapped resumes only in a buffer of "
+                                  "its own size")
         self.data[:size] = data
         self.size, self.pos = size, pos
         self.rng.bit_generator.state = state["rng"]
@@ -461,6 +462,7 @@ class RankBasedReplay(SortedRankReplay):
     """
 
     sampler = "indexed"
+    _order: RankOrder | None = None  # (None while SortedRankReplay.__init__ sets up the priority array)
 
     def __init__(
         self, capacity: int, obs_dim: int, act_dim: int, alpha: float = 0.7, seed: int | None = None
@@ -500,7 +502,7 @@ class RankBasedReplay(SortedRankReplay):
 
     def flush(self) -> None:
         """Store what waits: the last write-back, a new transition's priority."""
-        if hasattr(self, "_order"):
+        if self._order is not None:
             self._order.flush()
 
     def _draw(self, batch_size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

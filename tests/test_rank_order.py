@@ -51,7 +51,7 @@ def first_difference(ops, capacity, alpha, seed, fast_factory):
                 added += 1
         elif op[0] == "sample" and len(ref):
             a, b = ref.sample(op[1], op[2]), fast.sample(op[1], op[2])
-            for field in ("indices", "ranks", "probabilities"):
+            for field in ("indices", "ranks", "probabilities", "uniforms"):
                 if not np.array_equal(getattr(a, field), getattr(b, field)):
                     return f"op {n}: {field} {getattr(a, field)} != {getattr(b, field)}"
             if not torch.equal(a.weights, b.weights) or not torch.equal(a.obs, b.obs):
@@ -66,6 +66,21 @@ def first_difference(ops, capacity, alpha, seed, fast_factory):
     if len(ref) and not np.array_equal(ref.ranks(), fast.ranks()):
         return "final ranks differ"
     return None
+
+
+def assert_same_state(fast, ref, batch_size):
+    """The same priorities, the same ranks, and the same next batch."""
+    np.testing.assert_array_equal(fast.priorities(), ref.priorities())
+    np.testing.assert_array_equal(fast.ranks(), ref.ranks())
+    np.testing.assert_array_equal(fast.sample(batch_size).indices, ref.sample(batch_size).indices)
+
+
+def worked_example():
+    """The docstring's four slots, priorities (5, 1, 3, 2), in a fresh order."""
+    priority = np.array([5.0, 1.0, 3.0, 2.0])
+    order = RankOrder(priority)
+    order.rebuild(4)
+    return priority, order
 
 
 def fast_buffer(fold_factor):
@@ -115,9 +130,7 @@ def test_a_wrong_fast_sampler_fails_the_equivalence_check():
 
 
 def test_rank_order_worked_example_of_the_docstring():
-    priority = np.array([5.0, 1.0, 3.0, 2.0])
-    order = RankOrder(priority)
-    order.rebuild(4)
+    priority, order = worked_example()
     np.testing.assert_array_equal(order.slots_at(np.arange(4)), [0, 2, 3, 1])
     old = priority[[3]].copy()
     priority[3] = 4.0
@@ -257,15 +270,11 @@ def test_a_batch_changed_by_the_caller_is_written_back_safely(change):
     else:
         ref.update_priorities(a.indices, values)
         fast.update_priorities(b.indices, values)
-    np.testing.assert_array_equal(fast.priorities(), ref.priorities())
-    np.testing.assert_array_equal(fast.ranks(), ref.ranks())
-    np.testing.assert_array_equal(fast.sample(16).indices, ref.sample(16).indices)
+    assert_same_state(fast, ref, 16)
 
 
 def test_the_order_refuses_repeated_or_unknown_slots():
-    priority = np.array([5.0, 1.0, 3.0, 2.0])
-    order = RankOrder(priority)
-    order.rebuild(4)
+    priority, order = worked_example()
     for slots in ([1, 1], [4], [-1]):
         with pytest.raises(ValueError, match="distinct stored slots"):
             order.assign(np.array(slots), np.zeros(len(slots)), 4)
@@ -309,15 +318,11 @@ def test_a_draw_that_raises_leaves_no_record_for_a_write_back_to_trust():
             buffer._slots_at(np.array([batch.ranks[2] - 1, 10**6]))
         batch.indices[0] = batch.indices[2]
         buffer.update_priorities(batch.indices, np.array([100.0, 50.0, 200.0]))
-    np.testing.assert_array_equal(fast.priorities(), ref.priorities())
-    np.testing.assert_array_equal(fast.ranks(), ref.ranks())
-    np.testing.assert_array_equal(fast.sample(8).indices, ref.sample(8).indices)
+    assert_same_state(fast, ref, 8)
 
 
 def test_a_new_transition_must_be_a_stored_slot_and_changed_refuses_while_something_waits():
-    priority = np.array([5.0, 1.0, 3.0, 2.0])
-    order = RankOrder(priority)
-    order.rebuild(4)
+    priority, order = worked_example()
     for slot in (4, -1, 1000):
         with pytest.raises(ValueError, match="not a stored slot"):
             order.defer_one(slot, 9.0, 4)
