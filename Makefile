@@ -2,35 +2,55 @@
 PY ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
-# torch first and pinned: the CPU build from the local wheel directory (an unpinned torch pulls CUDA)
-TORCH ?= torch==2.13.0
+# torch first, CPU build: on Linux from the PyTorch project's CPU-only index (PyPI's Linux wheel is the CUDA
+# build, several GB); where that index cannot be reached, pip's configured index (tools/install_torch.py).
+# macOS and Windows wheels on PyPI are CPU-only already. `make TORCH_INDEX= ...` uses pip's index everywhere.
+TORCH_VERSION ?= 2.13.0
+TORCH_INDEX ?= $(if $(filter Linux,$(shell uname -s)),https://download.pytorch.org/whl/cpu,)
 
-.PHONY: install dev tui test lint bench docs docs-serve notebooks chapters clean
+.PHONY: install dev tui test test-kernels lint bench docs docs-serve notebooks chapters clean
 
 # each set-up runs once, and again when pyproject.toml changes (a stamp in the venv), so that `make tui`
-# opens the app straight away the second time, without pip's output in front of it
+# opens the app straight away the second time; every step says what it does
 install: $(VENV)/.stamp-install
 dev: $(VENV)/.stamp-dev
 
-$(VENV)/.stamp-install: pyproject.toml
-	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
+$(BIN)/python:
+	@$(PY) -c 'import sys; sys.exit(sys.version_info < (3, 11))' 2>/dev/null || \
+		{ echo "dnper-edu needs Python 3.11 or newer; $(PY) is $$($(PY) --version 2>&1) (make PY=python3.12 ...)"; exit 2; }
+	@echo "==> creating $(VENV), a virtual environment for $$($(PY) --version 2>&1)"
+	@$(PY) -m venv $(VENV)
+	@echo "==> upgrading pip in $(VENV)"
 	@$(BIN)/python -m pip install -q --upgrade pip
-	@$(BIN)/python -m pip install -q $(TORCH)
-	@$(BIN)/python -m pip install -q -e ".[box2d]"
+
+$(VENV)/.stamp-torch: | $(BIN)/python
+	@$(BIN)/python tools/install_torch.py $(TORCH_VERSION) "$(TORCH_INDEX)"
 	@touch $@
 
-$(VENV)/.stamp-dev: pyproject.toml
-	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
-	@$(BIN)/python -m pip install -q --upgrade pip
-	@$(BIN)/python -m pip install -q $(TORCH)
-	@$(BIN)/python -m pip install -q -e ".[box2d,dev,docs,compare,ray]"
+$(VENV)/.stamp-install: pyproject.toml $(VENV)/.stamp-torch
+	@echo "==> installing dnper-edu and its dependencies (gymnasium with Box2D, textual, JupyterLab, ...)"
+	@$(BIN)/python -m pip install --progress-bar on -e ".[box2d]"
+	@touch $@
+	@echo "==> installed: the commands are in $(VENV)/bin (run them as $(BIN)/dnper-tui, or put them on PATH"
+	@echo "    with: source $(BIN)/activate)"
+
+$(VENV)/.stamp-dev: pyproject.toml $(VENV)/.stamp-torch
+	@echo "==> installing dnper-edu with the test, docs and comparison extras (pytest, mkdocs, SB3, Ray, ...)"
+	@$(BIN)/python -m pip install --progress-bar on -e ".[box2d,dev,docs,compare,ray]"
 	@touch $@ $(VENV)/.stamp-install
 
 tui: install
-	$(BIN)/dnper-tui
+	@echo "==> starting $(BIN)/dnper-tui (DNPER-DDPG on Pendulum-v1; q saves and leaves)"
+	@$(BIN)/dnper-tui
 
 test: dev
 	$(BIN)/python -m pytest -n 2
+
+# the tests that train, again with torch's portable kernels instead of this CPU's: training's last bits
+# differ, so a test that compares training numbers with values recorded elsewhere fails here
+KERNEL ?= default
+test-kernels: dev
+	ATEN_CPU_CAPABILITY=$(KERNEL) $(BIN)/python -m pytest -n 2 -m "trains and not slow"
 
 lint: dev
 	$(BIN)/ruff check .
