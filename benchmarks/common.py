@@ -65,3 +65,32 @@ def markdown_table(header: list[str], rows: list[list[Any]]) -> str:
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
     return "\n".join(lines) + "\n"
+
+
+def load_baseline(rev: str) -> Any:
+    """The ``dnper_edu`` package of commit ``rev``, imported beside the current one under another name
+    (``dnper_edu_at_REV``), so that a benchmark can run the code before a change and after it in one process.
+    The package imports itself relatively, so a renamed copy is a working package."""
+    import importlib
+    import sys
+    import tarfile
+    import tempfile
+
+    root = Path(__file__).resolve().parents[1]
+    sha = subprocess.run(["git", "rev-parse", "--short", rev], cwd=root, capture_output=True, text=True,
+                         check=True).stdout.strip()
+    name = f"dnper_edu_at_{sha}"
+    folder = Path(tempfile.gettempdir()) / f"dnper-baseline-{sha}"
+    if not (folder / name).exists():
+        folder.mkdir(parents=True, exist_ok=True)
+        archive = folder / "src.tar"
+        subprocess.run(["git", "archive", "-o", str(archive), sha, "dnper_edu"], cwd=root, check=True)
+        with tarfile.open(archive) as tar:
+            tar.extractall(folder, filter="data")
+        (folder / "dnper_edu").rename(folder / name)
+    if str(folder) not in sys.path:
+        sys.path.insert(0, str(folder))
+    package = importlib.import_module(name)
+    importlib.import_module(f"{name}.training")
+    package.sha = sha
+    return package

@@ -9,8 +9,13 @@ median steps/s over rounds and ratios.
 * Stable-Baselines3 TD3 configured like dnper (same hidden sizes, batch, buffer, learning rate,
   one update per step, policy delay 1), if stable-baselines3 is installed (the ``compare`` extra).
 
-    python benchmarks/throughput.py            # full: 7 rounds of 2000 steps
-    python benchmarks/throughput.py --quick    # a smoke run
+    python benchmarks/throughput.py                   # full: 7 rounds of 2000 steps
+    python benchmarks/throughput.py --quick           # a smoke run
+    python benchmarks/throughput.py --baseline REV    # also dnper and ddpg at commit REV, in the same rounds:
+                                                      # the before/after ratio of a change
+
+With ``--baseline`` the code of commit REV (``common.load_baseline``) trains beside the current code, in
+the same process and the same interleaved rounds, and the table adds "now / REV" for dnper and ddpg.
 """
 
 from __future__ import annotations
@@ -21,15 +26,17 @@ import time
 
 import torch
 
-from common import markdown_table, write_results
+from common import load_baseline, markdown_table, write_results
 from dnper_edu import Config, Trainer
 
 
 class DnperCandidate:
-    def __init__(self, label: str, **changes) -> None:
+    def __init__(self, label: str, package=None, **changes) -> None:
         self.label = label
-        self.config = Config(total_steps=10**9, eval_every=0, checkpoint_every=0, **changes)
-        self.trainer = Trainer(self.config)
+        make_config = Config if package is None else package.config.Config
+        make_trainer = Trainer if package is None else package.training.Trainer
+        self.config = make_config(total_steps=10**9, eval_every=0, checkpoint_every=0, **changes)
+        self.trainer = make_trainer(self.config)
         self.trainer.run(steps=self.config.learning_starts + 200)  # fill the buffer, start updating
 
     def run(self, steps: int) -> float:
@@ -64,6 +71,7 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--rounds", type=int, default=7)
     parser.add_argument("--chunk", type=int, default=2000)
+    parser.add_argument("--baseline", default=None, metavar="REV", help="also run dnper and ddpg at commit REV")
     args = parser.parse_args()
     rounds, chunk = (2, 100) if args.quick else (args.rounds, args.chunk)
     torch.set_num_threads(1)
@@ -75,6 +83,11 @@ def main() -> None:
         DnperCandidate("dnper", algo="dnper"),
         DnperCandidate("dnper, uniform replay", algo="dnper", replay="uniform"),
     ]
+    baseline = None
+    if args.baseline:
+        baseline = load_baseline(args.baseline)
+        candidates += [DnperCandidate(f"dnper at {baseline.sha}", baseline, algo="dnper"),
+                       DnperCandidate(f"ddpg at {baseline.sha}", baseline, algo="ddpg")]
     try:
         candidates.append(SB3Candidate("SB3 TD3, configured alike", Config()))
     except ImportError:
@@ -95,8 +108,12 @@ def main() -> None:
     checks = {"dnper rank / dnper uniform": dnper / median["dnper, uniform replay"]}
     if "SB3 TD3, configured alike" in median:
         checks["dnper / SB3 TD3 alike"] = dnper / median["SB3 TD3, configured alike"]
+    if baseline is not None:
+        for algo in ("dnper", "ddpg"):
+            checks[f"{algo} now / at {baseline.sha}"] = median[algo] / median[f"{algo} at {baseline.sha}"]
     table += "\n" + markdown_table(["ratio", "value"], [[k, f"{v:.2f}"] for k, v in checks.items()])
-    write_results("throughput", {"rounds": rounds, "chunk": chunk, "steps_per_second": rates,
+    write_results("throughput", {"rounds": rounds, "chunk": chunk, "baseline": baseline and baseline.sha,
+                                 "steps_per_second": rates,
                                  "median": median, "ratios": checks}, table, args.quick)
 
 

@@ -1,26 +1,28 @@
 r"""DDPG, PER-DDPG, TD3 and DNPER-DDPG, composed of the same pieces.
 
 The four algorithms differ only in a handful of choices, so each is an `AlgoSpec`, and one
-`Agent` performs the update for all of them:
+`Agent` performs the update for all of them. `ALGORITHMS` holds them (a test checks this table
+against it):
 
-| algorithm | critics | target | replay, priority | actor maximises | delay | target noise |
-|---|---|---|---|---|---|---|
-| ddpg | 1 | eq. 3 | uniform | $Q$ | 1 | none |
-| per-ddpg | 1 | eq. 3 | rank-based, $\lvert\delta\rvert$ | $Q$ | 1 | none |
-| td3 | 2 | min of twin targets | uniform | $Q_1$ | 2 | clipped, shared |
-| dnper | 2 | eq. 8, 9, 11 | rank-based, eq. 14 | $\min(Q_1, Q_2)$ | 1 | eq. 8-9, independent |
+| algorithm | critics | replay, priority | actor maximises | policy delay | target noise |
+|---|---|---|---|---|---|
+| ddpg | 1 | uniform | $Q$ | 1 | none |
+| per-ddpg | 1 | rank-based, $\lvert\delta\rvert + \varepsilon$ | $Q$ | 1 | none |
+| td3 | 2 | uniform | $Q_1$ | 2 | clipped, shared |
+| dnper | 2 | rank-based, eq. 14 | $\min(Q_1, Q_2)$ | 1 | clipped, one per critic |
 
-One call of `Agent.update` is one pass of the inner loop of the paper's Table I: sample a
-minibatch by priority (eq. 12) with IS weights (eq. 13); compute the targets (eq. 8, 9, 11); the
-TD errors (eq. 10) and new priorities (eq. 14), and write them back; minimise the critic loss
-(eq. 2); follow the policy gradient (eq. 4); soft-update the targets (eq. 5-6).
+One call of `Agent.update` is one pass of the inner loop of the paper's Table I, one line per
+equation: sample a minibatch by rank (eq. 12) with IS weights (eq. 13); compute the targets
+(eq. 8, 9, 11); minimise the critic loss (eq. 2); compute the TD errors (eq. 10) and the new
+priorities (eq. 14) and write them back; follow the policy gradient (eq. 4); soft-update the
+targets (eq. 5-6). Each line calls the one function that computes its equation, the same function
+the chapters teach.
 """
 
 from __future__ import annotations
 
 import copy
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -31,11 +33,11 @@ from .config import Config
 from .errors import ConfigError, NumericalError
 from .losses import actor_loss, critic_loss
 from .networks import Actor, Critics
-from .optim import AdamStep, zero_grad
-from .priority import dnper_priority, priority_from_targets, td_priority
+from .priority import dnper_priority, td_priority
 from .replay import RankBasedReplay, SortedRankReplay, UniformReplay
 from .seeding import torch_generator
-from .targets import Array, clipped_target, soft_update, target_actions, td_error, td_target
+from .targets import clipped_target, soft_update, target_actions, td_error, td_target
+from .trace import update_trace
 
 
 @dataclass(frozen=True)
@@ -61,24 +63,26 @@ class AlgoSpec:
 
 
 ALGORITHMS: dict[str, AlgoSpec] = {
-    "ddpg": AlgoSpec("ddpg", 1, "uniform", None, "q1", 1, False, False),
-    "per-ddpg": AlgoSpec("per-ddpg", 1, "rank", "td", "q1", 1, False, False),
-    "td3": AlgoSpec("td3", 2, "uniform", None, "q1", 2, True, False),
-    "dnper": AlgoSpec("dnper", 2, "rank", "dnper", "min", 1, True, True),
+    "ddpg": AlgoSpec(name="ddpg", n_critics=1, replay="uniform", priority=None, actor_objective="q1",
+                     policy_delay=1, target_noise=False, independent_target_noise=False),
+    "per-ddpg": AlgoSpec(name="per-ddpg", n_critics=1, replay="rank", priority="td", actor_objective="q1",
+                         policy_delay=1, target_noise=False, independent_target_noise=False),
+    "td3": AlgoSpec(name="td3", n_critics=2, replay="uniform", priority=None, actor_objective="q1",
+                    policy_delay=2, target_noise=True, independent_target_noise=False),
+    "dnper": AlgoSpec(name="dnper", n_critics=2, replay="rank", priority="dnper", actor_objective="min",
+                      policy_delay=1, target_noise=True, independent_target_noise=True),
 }
-r"""The four algorithms, name -> `AlgoSpec`:
-
-| name | critics | replay | priority | actor maximises | policy delay | target noise |
-|---|---|---|---|---|---|---|
-| ddpg | 1 | uniform | - | $Q$ | 1 | none |
-| per-ddpg | 1 | rank-based | $\lvert\delta\rvert + \varepsilon$ | $Q$ | 1 | none |
-| td3 | 2 | uniform | - | $Q_1$ | 2 | clipped, shared |
-| dnper | 2 | rank-based | eq. 14 | $\min(Q_1, Q_2)$ | 1 | clipped, one per critic |
-"""
+"""The four algorithms, name -> `AlgoSpec` (the table at the top of this module)."""
 
 
 def resolve_spec(config: Config) -> AlgoSpec:
-    """The config's algorithm with its overrides (``replay``, ``priority``, ...) applied."""
+    r"""The config's algorithm with its overrides applied, each changing one piece:
+
+    * ``replay``: ``uniform`` drops the priority; ``rank`` on an algorithm without one (ddpg, td3) gives it
+      the TD-error priority of PER, $|\delta| + \varepsilon$, unless ``priority`` says otherwise;
+    * ``priority``: ``td`` or ``dnper`` (eq. 14), only with rank-based replay;
+    * ``actor_objective``, ``policy_delay``: as given.
+    """
     if config.algo not in ALGORITHMS:
         raise ConfigError(
             f"algo {config.algo!r} is not built here: dnper-edu train runs it with Stable-Baselines3 "
@@ -91,7 +95,7 @@ def resolve_spec(config: Config) -> AlgoSpec:
         if config.replay == "uniform":
             changes["priority"] = None
         elif spec.priority is None:
-            changes["priority"] = "dnper" if spec.n_critics == 2 else "td"
+            changes["priority"] = "td"  # PER's priority: rank replay is the one piece that changes
     if config.priority is not None:
         changes["priority"] = config.priority
     if config.actor_objective is not None:
@@ -144,11 +148,6 @@ class Agent:
         self.critics_target = copy.deepcopy(self.critics).requires_grad_(False)
         self.actor_optimizer = torch.optim.Adam(self.actor.parameters(), lr=config.actor_lr, fused=True)
         self.critic_optimizer = torch.optim.Adam(self.critics.parameters(), lr=config.critic_lr, fused=True)
-        # optimizer.zero_grad() / .step(), the same numbers without their per-call bookkeeping (optim.py);
-        # textbook = True calls the optimisers' own methods and computes eq. 10 and 14 on tensors (a test
-        # shows both paths train alike, bit for bit)
-        self.textbook = False
-        self._adam_steps = {id(o): AdamStep(o) for o in (self.actor_optimizer, self.critic_optimizer)}
         self._actor_params = list(self.actor.parameters())
         scale, bias = self.actor.action_scale, self.actor.action_bias
         self._bounds = ((bias - scale).numpy(), (bias + scale).numpy(), scale.numpy())  # float32, as torch has them
@@ -157,11 +156,6 @@ class Agent:
         self._online_params = [*self.actor.parameters(), *self.critics.parameters()]
         self.generator = torch_generator(config.seed, "target_noise")  # target-policy noise of eq. 8-9
         self.n_updates = 0
-        self.priority_fn: Callable[[Array, Array], Array] | None = {
-            None: None,
-            "td": lambda delta, reward: td_priority(delta, config.priority_eps),
-            "dnper": lambda delta, reward: dnper_priority(delta, reward, config.priority_eps),
-        }[spec.priority]
 
     # -- acting -----------------------------------------------------------------------------
     def act(self, obs: np.ndarray, noise: np.ndarray | None = None) -> np.ndarray:
@@ -180,39 +174,53 @@ class Agent:
 
     # -- learning ---------------------------------------------------------------------------
     def update(self, buffer: UniformReplay, beta: float = 1.0, trace: bool = False) -> dict[str, Any]:
-        r"""One update of Table I's inner loop. Returns scalar metrics, plus every intermediate
-        of this update (``"trace"``) if ``trace`` is true.
+        r"""One update, the inner loop of the paper's Table I.
+
+        Args:
+            buffer: the replay buffer to draw from (and, for rank-based replay, to write priorities to).
+            beta: $\beta$ of eq. (13) for this update (the trainer anneals it, `dnper_edu.replay.beta_by_step`).
+            trace: also return every intermediate of the update (`dnper_edu.trace`).
+
+        Returns:
+            ``critic_loss``, the critic loss of eq. (2) (a float); ``q``, $Q_i(s_j, a_j)$ on the batch, a
+            ``(K, B)`` tensor; ``actor_loss``, eq. (4)'s loss as a 0-d tensor, only in an update that moved
+            the actor (every ``policy_delay``-th); ``trace``, a dict of NumPy arrays, if ``trace``.
         """
         spec, cfg = self.spec, self.config
-        batch = buffer.sample(cfg.batch_size, beta)  # eq. (12), (13)
+        # eq. (12)-(13): M transitions drawn by rank (uniformly for DDPG and TD3), with their IS weights W_j
+        batch = buffer.sample(cfg.batch_size, beta)
         with torch.no_grad():
-            a_next = target_actions(  # mu'(s') + N_t1, N_t2
+            # eq. (8)-(9): the target actions a'_i = mu'(s') + N_ti (no noise for DDPG: eq. 3)
+            a_next = target_actions(
                 self.actor_target, batch.next_obs, spec.n_critics,
                 cfg.target_noise if spec.target_noise else 0.0, cfg.target_noise_clip,
                 spec.independent_target_noise, self.generator,
             )
             q_next = self.critics_target(batch.next_obs, a_next)  # Q'_i(s', a'_i), (K, B)
-            y_i = td_target(batch.reward, q_next, batch.terminated, cfg.gamma)  # eq. (3) / (8)-(9)
-            y = clipped_target(y_i)  # eq. (11)
+            # eq. (3) / (8)-(9): y_i = r + gamma (1 - d) Q'_i(s', a'_i)
+            y_i = td_target(batch.reward, q_next, batch.terminated, cfg.gamma)
+            # eq. (11): y = min_i y_i
+            y = clipped_target(y_i)
 
-        q = self.critics(batch.obs, batch.action)  # Q_i(s, a), (K, B)
-        loss_q = critic_loss(q, y, batch.weights)  # eq. (2), IS-weighted
+        # eq. (2): L = (1/M) sum_j W_j sum_i (y_j - Q_i(s_j, a_j))^2, one Adam step of the critics
+        q = self.critics(batch.obs, batch.action)
+        loss_q = critic_loss(q, y, batch.weights)
         critic_loss_value = loss_q.item()
-        if not math.isfinite(critic_loss_value):  # checked before the step: weights stay finite
+        if not math.isfinite(critic_loss_value):  # checked before the step: the weights stay finite
             raise NumericalError(f"critic loss became {critic_loss_value} at update {self.n_updates + 1}")
-        self._zero_grad(self.critic_optimizer)
+        self.critic_optimizer.zero_grad(set_to_none=True)
         loss_q.backward()
-        self._step(self.critic_optimizer)
+        self.critic_optimizer.step()
 
-        priority = None
-        if self.priority_fn is not None:
-            if self.textbook:
-                with torch.no_grad():
-                    delta = td_error(y_i, q.detach())  # eq. (10)
-                    priority = self.priority_fn(delta, batch.reward).numpy()  # eq. (14) or |delta| + eps
-            else:  # the same equations in one compiled call on NumPy views of the same tensors: the same numbers
-                priority = priority_from_targets(y_i.numpy(), q.detach().numpy(), batch.reward.numpy(),
-                                                 cfg.priority_eps, spec.priority == "dnper")
+        with torch.no_grad():
+            # eq. (10): delta = sum_i |y_i - Q_i(s, a)|, each critic against its own target (eq. 7 for one)
+            delta = td_error(y_i, q)
+            priority = None
+            if spec.priority == "dnper":
+                priority = dnper_priority(delta, batch.reward, cfg.priority_eps).numpy()  # eq. (14)
+            elif spec.priority == "td":
+                priority = td_priority(delta, cfg.priority_eps).numpy()  # PER: |delta| + eps
+        if priority is not None:  # Table I: "update the priority of sample data j"
             try:
                 buffer.update_priorities(batch.indices, priority)
             except FloatingPointError:
@@ -221,58 +229,23 @@ class Agent:
         self.n_updates += 1
         loss_pi = None
         if self.n_updates % spec.policy_delay == 0:
-            q_pi = self.critics(batch.obs, self.actor(batch.obs))  # Q_i(s, mu(s))
-            loss_pi = actor_loss(q_pi, spec.actor_objective)  # eq. (4)
-            self._zero_grad(self.actor_optimizer)
-            loss_pi.backward(inputs=self._actor_params)  # chain rule of eq. (4); critics untouched
-            self._step(self.actor_optimizer)
-            soft_update(self._target_params, self._online_params, cfg.tau)  # eq. (5), (6)
+            # eq. (4): the actor climbs Q_1 (DDPG, TD3) or min(Q_1, Q_2) (DNPER-DDPG) at a = mu(s)
+            loss_pi = actor_loss(self.critics(batch.obs, self.actor(batch.obs)), spec.actor_objective)
+            self.actor_optimizer.zero_grad(set_to_none=True)
+            loss_pi.backward(inputs=self._actor_params)  # the chain rule of eq. (4); the critics untouched
+            self.actor_optimizer.step()
+            # eq. (5)-(6): theta' <- tau theta + (1 - tau) theta', for the target actor and critics
+            soft_update(self._target_params, self._online_params, cfg.tau)
 
         # tensors, turned into numbers only when someone reads them (logging every log_every updates)
         out: dict[str, Any] = {"critic_loss": critic_loss_value, "q": q.detach()}
         if loss_pi is not None:
             out["actor_loss"] = loss_pi.detach()
         if trace:
-            out["trace"] = self._trace(batch, beta, y_i, y, q.detach(), priority, out)
+            out["trace"] = update_trace(spec, self.n_updates, beta, cfg.gamma, batch, a_next, q_next, y_i, y,
+                                        q.detach(), delta, priority, critic_loss_value,
+                                        None if loss_pi is None else loss_pi.item())
         return out
-
-    def _zero_grad(self, optimizer: torch.optim.Optimizer) -> None:
-        if self.textbook:
-            optimizer.zero_grad(set_to_none=True)
-        else:
-            zero_grad(self._adam_steps[id(optimizer)].params)
-
-    def _step(self, optimizer: torch.optim.Optimizer) -> None:
-        if self.textbook:
-            optimizer.step()
-        else:
-            self._adam_steps[id(optimizer)]()
-
-    def _trace(self, batch, beta, y_i, y, q, priority, losses) -> dict[str, Any]:
-        """Every named intermediate of one update, as numpy arrays (``None`` where not used)."""
-        two = self.spec.n_critics == 2
-        delta = td_error(y_i, q)
-        return {
-            "update": self.n_updates,
-            "algo": self.spec.name,
-            "beta": beta,
-            "indices": batch.indices.copy(),
-            "ranks": None if batch.ranks is None else batch.ranks.copy(),
-            "probabilities": None if batch.probabilities is None else batch.probabilities.copy(),
-            "uniforms": None if batch.uniforms is None else batch.uniforms.copy(),
-            "weights": None if batch.weights is None else batch.weights.numpy().copy(),
-            "reward": batch.reward.numpy().copy(),
-            "terminated": batch.terminated.numpy().copy(),
-            "y1": y_i[0].numpy().copy(),
-            "y2": y_i[1].numpy().copy() if two else None,
-            "y": y.numpy().copy(),
-            "q1": q[0].numpy().copy(),
-            "q2": q[1].numpy().copy() if two else None,
-            "delta": delta.numpy().copy(),
-            "priority": None if priority is None else priority.copy(),
-            "critic_loss": losses["critic_loss"],
-            "actor_loss": None if losses.get("actor_loss") is None else losses["actor_loss"].item(),
-        }
 
     @torch.no_grad()
     def q_values(self, obs: np.ndarray, action: np.ndarray) -> np.ndarray:
@@ -301,7 +274,5 @@ class Agent:
         self.critics_target.load_state_dict(state["critics_target"])
         self.actor_optimizer.load_state_dict(state["actor_optimizer"])
         self.critic_optimizer.load_state_dict(state["critic_optimizer"])
-        for step in self._adam_steps.values():
-            step.reset()
         self.generator.set_state(state["generator"])
         self.n_updates = int(state["n_updates"])

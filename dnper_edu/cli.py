@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import signal
 import sys
 import time
@@ -17,8 +18,8 @@ from pathlib import Path
 from typing import Any
 
 from .config import Config, setting_help
-from .errors import ConfigError, DnperError
-from .training import Control
+from .control import Control
+from .errors import ConfigError, DnperError, require_extra
 
 PROG = "dnper-edu"
 
@@ -38,6 +39,10 @@ def add_config_options(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("settings (see docs: every default and why)")
     for f in dataclasses.fields(Config):
         flag = "--" + ALIASES.get(f.name, f.name).replace("_", "-")
+        if str(f.type).startswith("bool"):  # a switch: --portable
+            group.add_argument(flag, dest=f.name, default=None, action="store_const", const="true",
+                               help=f.metadata["help"])
+            continue
         group.add_argument(flag, dest=f.name, default=None, metavar=f.name.upper(), help=setting_help(f.name))
     parser.add_argument("--config", type=Path, default=None, help="a JSON file of settings (options override it)")
 
@@ -112,6 +117,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=None, help="parallel cells (default: one per core)")
     p.add_argument("--backend", choices=("local", "ray"), default="local", help="local process pool or Ray")
     p.add_argument("--ray-address", default=None, help="Ray cluster address (default: start Ray locally)")
+    p.add_argument("--portable", action="store_true",
+                   help="train every cell on portable kernels (any x86-64 computes the same bits; slower)")
     p.add_argument("--quiet", action="store_true")
     p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help=argparse.SUPPRESS)
 
@@ -121,6 +128,27 @@ def build_parser() -> argparse.ArgumentParser:
                    help="previous.json of an earlier reproduction: adds a table of what changed")
     p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help=argparse.SUPPRESS)
     return parser
+
+
+def runnable(prog: str) -> str:
+    """How to type command ``prog`` (``dnper-edu``, ``dnper-tui``) of this installation in a shell here: its
+    name if PATH finds it (an activated virtual environment), else its path (``.venv/bin/dnper-edu``)."""
+    import os
+    import shutil
+
+    folder = Path(sys.executable).parent  # the scripts folder of this installation (bin/, or Scripts/)
+    installed = next((folder / name for name in (prog, f"{prog}.exe") if (folder / name).exists()), None)
+    found = shutil.which(prog)
+    if installed is None:
+        module = "dnper_tui.cli" if prog == "dnper-tui" else "dnper_edu.cli"
+        return prog if found else f"{Path(sys.executable).name} -m {module}"
+    if found and Path(found).resolve() == installed.resolve():
+        return prog
+    try:
+        relative = os.path.relpath(installed)
+    except ValueError:  # (another drive, on Windows)
+        return str(installed)
+    return str(installed) if relative.startswith("..") else relative
 
 
 def default_run_dir(config: Config) -> Path:
@@ -183,10 +211,11 @@ def cmd_train(args: argparse.Namespace) -> int:
         config = config_from_args(args)
         run_dir = args.out or default_run_dir(config)
         if config.algo == "ppo":
+            require_extra("stable_baselines3")  # before anything is created
             from .study.sb3 import train_ppo
 
             train_ppo(config, run_dir)
-            print(f"run folder: {run_dir}   (plot it: {PROG} plot {run_dir})")
+            print(f"run folder: {run_dir}   (plot it: {runnable(PROG)} plot {run_dir})")
             return 0
         progress = TrainingProgress(disable=args.quiet)
         control = Control()
@@ -196,7 +225,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     if result.reason == "stopped":
         print(
             f"stopped at step {result.steps} of {trainer.config.total_steps} (episode {result.episodes}); "
-            f"checkpoint saved in {run_dir}\nresume with: {PROG} train --resume {run_dir}",
+            f"checkpoint saved in {run_dir}\nresume with: {runnable(PROG)} train --resume {run_dir}",
             file=sys.stderr,
         )
         return stopper.exit_status or 130
@@ -206,7 +235,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     if final is not None:
         print(f"final evaluation ({trainer.config.eval_episodes} episodes, no noise): "
               f"{final.mean_return:.1f} +- {final.std_return:.1f}")
-    print(f"run folder: {run_dir}   (plot it: {PROG} plot {run_dir})")
+    print(f"run folder: {run_dir}   (plot it: {runnable(PROG)} plot {run_dir})")
     return 0
 
 
@@ -218,10 +247,23 @@ def cmd_eval(args: argparse.Namespace) -> int:
         raise ConfigError(f"--episodes must be a positive integer, got {args.episodes}")
     if RunDir(args.run_dir).config().algo == "ppo":
         from .study.sb3 import load_ppo_run as load_agent
+    from .provenance import describe, differences, platform_record
+    from .runs import read_platforms
+    from .training import torch_settings
+
     agent, config, env = load_agent(args.run_dir)
-    returns = evaluate(agent, env, args.episodes, config.seed)
+    with torch_settings(config.threads):  # the threads and float settings the run evaluated with
+        returns = evaluate(agent, env, args.episodes, config.seed)
+        here = platform_record()
     print(f"{config.algo} on {config.env_id}, {args.episodes} episodes without noise: "
           f"mean {returns.mean():.1f}, std {returns.std():.1f}")
+    sessions = read_platforms(args.run_dir)
+    trained = sessions[-1] if sessions else None  # the session that wrote the checkpoint
+    print(f"trained on: {describe(trained)}")
+    changed = differences(trained, here)
+    if changed and trained:
+        print(f"evaluated on another platform ({'; '.join(changed)}): the returns can differ from the run's "
+              "eval.csv, in the last digits or, as episodes diverge, by more")
     return 0
 
 
@@ -241,8 +283,6 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    import subprocess
-
     from rich.console import Console
     from rich.progress import (
         BarColumn,
@@ -253,7 +293,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
         TimeRemainingColumn,
     )
 
-    from .study.grid import load_budgets, parse_seeds, plan, run_grid, write_grid_file
+    from . import __version__
+    from .provenance import source_commit
+    from .study.grid import VARIANTS, load_budgets, parse_seeds, plan, run_grid, write_grid_file
 
     if args.workers is not None and args.workers <= 0:
         raise ConfigError(f"--workers must be a positive integer, got {args.workers}")
@@ -266,10 +308,14 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
     for env_id in envs:
         make_env(env_id).close()  # an unknown or uninstalled environment fails here, before any work
-    cells = plan(args.out, variants, envs, parse_seeds(args.seeds), budgets, args.total_steps)
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                            cwd=Path(__file__).parent, check=False).stdout.strip()
-    write_grid_file(args.out, {"command": " ".join([PROG, *sys.argv[1:]]), "commit": commit, "algos": variants,
+    cells = plan(args.out, variants, envs, parse_seeds(args.seeds), budgets, args.total_steps,
+                 base={"portable": True} if args.portable else None)
+    if any(VARIANTS[v][0] == "ppo" for v in variants):  # optional parts: refused before the grid folder exists
+        require_extra("stable_baselines3")
+    if args.backend == "ray":
+        require_extra("ray")
+    write_grid_file(args.out, {"command": " ".join([PROG, *sys.argv[1:]]), "version": __version__,
+                               "commit": source_commit(), "algos": variants,
                                "envs": envs, "seeds": args.seeds, "budgets": {e: budgets.get(e, {}) for e in envs},
                                "total_steps": args.total_steps})
     progress = Progress(TextColumn("[bold]cells"), BarColumn(bar_width=24), MofNCompleteColumn(),
@@ -288,7 +334,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     with progress:
         run_grid(cells, workers=args.workers, backend=args.backend, ray_address=args.ray_address,
                  on_update=on_update)
-    print(f"grid folder: {args.out} ({len(cells)} cells)   (tables and figures: {PROG} report {args.out})")
+    print(f"grid folder: {args.out} ({len(cells)} cells)   (tables and figures: {runnable(PROG)} report {args.out})")
     return 0
 
 
@@ -299,16 +345,37 @@ def cmd_report(args: argparse.Namespace) -> int:
         raise ConfigError(f"--previous {args.previous} does not exist")
     path = write_report(args.grid_dir, args.previous)
     print(f"wrote {path} (and figures and results.json beside it)")
+    warning = json.loads((path.parent / "results.json").read_text()).get("platform_warning")
+    if warning:
+        print(f"{PROG} report: warning: {warning} (see the report's Platform section)", file=sys.stderr)
     return 0
 
 
 COMMANDS = {"train": cmd_train, "eval": cmd_eval, "plot": cmd_plot, "compare": cmd_compare, "report": cmd_report}
 
 
+def wants_portable(args: argparse.Namespace) -> bool:
+    """Whether this command trains on portable kernels: ``--portable``, or a resumed run that was made so
+    (its config.json says; read before torch and NumPy load, which is when the kernels are chosen)."""
+    if getattr(args, "portable", None) in (True, "true"):
+        return True
+    resume = getattr(args, "resume", None)
+    if resume is not None and (Path(resume) / "config.json").exists():
+        try:
+            return json.loads((Path(resume) / "config.json").read_text()).get("portable") is True
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            return False  # (the resume itself says what is wrong with the file)
+    return False
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        if wants_portable(args):
+            from .portable import enable
+
+            enable()
         return COMMANDS[args.command](args)
     except DnperError as err:
         if args.debug:

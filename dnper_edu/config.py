@@ -87,6 +87,10 @@ class Config:
     log_every: int = _setting(100, "updates between rows of updates.csv", gt=0)
     checkpoint_every: int = _setting(5_000, "steps between checkpoints (0 = only at the end)", ge=0)
     threads: int = _setting(1, "torch CPU threads (1 is fastest for these small networks)", gt=0)
+    portable: bool = _setting(
+        False, "train on the kernels every x86-64 processor has, so that any of them computes the same bits "
+        "(dnper_edu.portable; slower)",
+    )
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -189,6 +193,8 @@ def _kind(f: dataclasses.Field) -> str:
     t = str(f.type)
     if t.startswith("tuple"):
         return "positive integers"
+    if t.startswith("bool"):
+        return "true or false"
     for name in ("int", "float", "str"):
         if t.startswith(name):
             return {"int": "an integer", "float": "a number", "str": "a string"}[name]
@@ -200,9 +206,18 @@ def _coerce(f: dataclasses.Field, value: Any) -> Any:
     m, name, t = f.metadata, f.name, str(f.type)
     if value is None and "None" in t:
         return None
+    if t.startswith("bool"):
+        words = {"true": True, "yes": True, "1": True, "false": False, "no": False, "0": False}
+        if isinstance(value, str) and value.lower() in words:
+            return words[value.lower()]
+        if not isinstance(value, bool):
+            raise ConfigError(f"{name} must be true or false, got {value!r}")
+        return value
     if t.startswith("tuple"):
         if isinstance(value, str):
-            parts = [v for v in value.replace(" ", "").split(",") if v]
+            parts = value.replace(" ", "").split(",")
+            if "" in parts:  # "64,,64" or "64,": a typo, not two layers
+                raise ConfigError(f"{name} must be a non-empty list of positive integers, got {value!r}")
             value = [int(v) if v.isdigit() else v for v in parts]
         ok = isinstance(value, (list, tuple)) and len(value) > 0
         ok = ok and all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in value)

@@ -31,3 +31,20 @@ class NumericalError(DnperError):
 
 class RunFolderError(DnperError):
     """A run folder cannot be written (missing parent, permission, full disk) or is in use."""
+
+
+#: optional parts: module -> (what needs it, the extra that installs it)
+EXTRAS = {
+    "stable_baselines3": ("PPO comes from Stable-Baselines3", "compare"),
+    "ray": ("--backend ray needs Ray", "ray"),
+}
+
+
+def require_extra(module: str) -> None:
+    """Refuse, in one line naming the extra to install, when an optional part is missing (checked without
+    importing it, so that nothing is started or created before the check)."""
+    import importlib.util
+
+    if importlib.util.find_spec(module) is None:
+        what, extra = EXTRAS[module]
+        raise ConfigError(f'{what}, which is not installed: pip install "dnper-edu[{extra}]"')

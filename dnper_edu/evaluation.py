@@ -37,23 +37,10 @@ def evaluate(agent: Agent, env: gym.Env, episodes: int, run_seed: int) -> np.nda
     return returns
 
 
-def load_checkpoint_of(run_dir: str | Path) -> tuple[RunDir, Config, dict]:
-    """A run folder, its config and its checkpoint, checked to belong together."""
-    folder = RunDir(run_dir)
-    config = folder.config()
-    state = folder.load_checkpoint()
-    saved = state.get("config", {})
-    if saved.get("algo") != config.algo or saved.get("env_id") != config.env_id:
-        raise CheckpointError(
-            f"{folder.checkpoint_path} belongs to a {saved.get('algo')} / {saved.get('env_id')} run, "
-            f"not to this {config.algo} / {config.env_id} run"
-        )
-    return folder, config, state
-
-
 def load_agent(run_dir: str | Path) -> tuple[Agent, Config, gym.Env]:
     """The trained agent of a run folder (from its checkpoint), its config and a fresh env."""
-    folder, config, state = load_checkpoint_of(run_dir)
+    folder = RunDir(run_dir)
+    config, state = folder.checkpoint_of_run()
     if config.algo == "ppo":
         raise CheckpointError(
             f"{folder.path} is a PPO run (Stable-Baselines3): load it with dnper_edu.study.sb3.load_ppo_run"

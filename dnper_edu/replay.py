@@ -13,9 +13,9 @@ Rank-based prioritized replay (Schaul et al., 2016, Section 3.3), as DNPER-DDPG 
 
   (the paper prints $D_j$ without the exponent in the numerator; then $P$ would not
   sum to one. This is Schaul et al.'s form.)
-* stratified sampling (`stratified_ranks`): the cumulative distribution over ranks is cut into
-  ``batch_size`` segments of equal probability and one rank is drawn in each (inverse CDF of a
-  stratified uniform).
+* stratified sampling: the cumulative distribution over ranks is cut into ``batch_size`` segments of
+  equal probability and one uniform is drawn in each (`stratified_uniforms`); the rank it falls on is
+  the first whose cumulative probability exceeds it (`inverse_cdf`).
 * eq. (13), `importance_weights`: $W_j = (S \cdot P(j))^{-\beta}$, divided by the
   largest weight of the minibatch so that $W_j \in (0, 1]$ (as Schaul et al. do; the paper
   leaves it unnormalised). $S$ is the number of stored transitions. $\beta$ is
@@ -34,10 +34,9 @@ Two samplers draw exactly the same batches:
 * `SortedRankReplay`, the textbook: sort every priority before each batch, then read the drawn
   ranks off the sorted list. Simple, exact, and $O(S \log S)$ per batch.
 * `RankBasedReplay`, the one training uses: the same order, kept up to date by
-  `dnper_edu.rank_order.RankOrder` for the few priorities that change between batches. Exact
-  too (a test draws identical batches from both), at about the cost of the changes. It checks a
-  write-back of priorities at once and stores it, with the next new transition, in the compiled call
-  that draws the next batch (``RankOrder.draw``), or at the first read of the priorities before that.
+  `dnper_edu.rank_order.RankOrder` for the few priorities that change between batches (a data
+  structure, as a sum tree is for proportional PER). Exact too: a test draws identical batches from
+  both.
 """
 
 from __future__ import annotations
@@ -49,7 +48,7 @@ import numpy as np
 import torch
 
 from .errors import CheckpointError
-from .rank_order import InverseCDF, RankOrder, sorted_order
+from .rank_order import RankOrder, sorted_order
 
 
 class Batch(NamedTuple):
@@ -75,8 +74,16 @@ def rank_weights(n: int, alpha: float) -> np.ndarray:
     return np.arange(1, n + 1, dtype=np.float64) ** -alpha
 
 
+def rank_tables(n: int, alpha: float) -> tuple[np.ndarray, np.ndarray]:
+    r"""Eq. (12)'s two tables for up to $n$ stored: $D_k^\alpha = k^{-\alpha}$ (`rank_weights`) and the
+    cumulative sums $\sum_{i \le k} i^{-\alpha}$, each of shape ``(n,)``. With $S$ stored, the normaliser of
+    eq. (12) is the cumulative sum at $S$; the samplers keep both tables for their capacity."""
+    d_alpha = rank_weights(n, alpha)
+    return d_alpha, np.cumsum(d_alpha)
+
+
 def rank_probabilities(
-    n: int, alpha: float, ranks: np.ndarray | None = None, normaliser: float | None = None
+    n: int, alpha: float, ranks: np.ndarray | None = None, tables: tuple[np.ndarray, np.ndarray] | None = None
 ) -> np.ndarray:
     r"""Eq. (12): the probability of drawing the transition of each rank, for $n$ stored.
 
@@ -88,16 +95,15 @@ def rank_probabilities(
         n: the number of stored transitions $S$.
         alpha: the exponent $\alpha$.
         ranks: the ranks (1-based) to return $P$ for; ``None`` means all of $1..n$.
-        normaliser: $\sum_{i=1}^{n} i^{-\alpha}$ if already known (the sampler keeps it as a prefix sum).
+        tables: `rank_tables` for $\alpha$ and at least $n$ ranks, if already built (the samplers keep them).
 
     Returns:
-        $P$ of each requested rank; for ``ranks=None`` shape ``(n,)``, entry ``k - 1`` for rank ``k``,
-        summing to 1.
+        $P$ of each requested rank: for ``ranks=None`` shape ``(n,)`` (entry ``k - 1`` for rank ``k``; the
+        entries sum to 1), else the shape of ``ranks``.
     """
-    d_alpha = rank_weights(n, alpha) if ranks is None else np.asarray(ranks, dtype=np.float64) ** -alpha
-    if normaliser is None:
-        normaliser = d_alpha.sum() if ranks is None else float(rank_weights(n, alpha).sum())
-    return d_alpha / normaliser
+    d_alpha, cumulative = rank_tables(n, alpha) if tables is None else tables
+    numerator = d_alpha[:n] if ranks is None else d_alpha[np.asarray(ranks) - 1]
+    return numerator / cumulative[n - 1]
 
 
 def importance_weights(probabilities: np.ndarray, n: int, beta: float) -> np.ndarray:
@@ -122,23 +128,6 @@ def importance_weights(probabilities: np.ndarray, n: int, beta: float) -> np.nda
 def stratified_uniforms(batch_size: int, rng: np.random.Generator) -> np.ndarray:
     r"""$u_k \sim \mathcal{U}[k/M, (k+1)/M)$ for $k = 0..M-1$: one uniform in each of $M$ equal segments."""
     return (np.arange(batch_size) + rng.random(batch_size)) / batch_size
-
-
-def stratified_ranks(cumulative: np.ndarray, batch_size: int, rng: np.random.Generator) -> np.ndarray:
-    r"""One rank per segment of equal probability: the draw of eq. (12) over ranks.
-
-    The rank of segment $k$ is the inverse of the cumulative distribution at $u_k$: the first rank
-    whose cumulative probability exceeds $u_k$.
-
-    Args:
-        cumulative: $\sum_{i \le k} D_i^\alpha$ for $k = 1..S$, shape ``(S,)``.
-        batch_size: the number of segments and draws $M$.
-        rng: the sampler's generator ($M$ uniforms per batch).
-
-    Returns:
-        0-based ranks (rank 1 is 0), one per segment, non-decreasing, shape ``(M,)``.
-    """
-    return inverse_cdf(cumulative, stratified_uniforms(batch_size, rng))
 
 
 def inverse_cdf(cumulative: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -292,15 +281,18 @@ class SortedRankReplay(UniformReplay):
         self, capacity: int, obs_dim: int, act_dim: int, alpha: float = 0.7, seed: int | None = None
     ) -> None:
         super().__init__(capacity, obs_dim, act_dim, seed)
-        self.alpha = float(alpha)
         self.priority = np.zeros(self.capacity, dtype=np.float64)
         self.max_priority = 1.0  # the largest priority ever stored (new transitions go just above it)
-        # prefix sums H[k-1] = sum_{i<=k} i^-alpha: the unnormalised CDF of eq. (12) at every size
-        self._cum_d_alpha = np.cumsum(rank_weights(self.capacity, self.alpha))
+        self.set_alpha(alpha)
         self.last_weights: np.ndarray | None = None
         self.last_ranks: np.ndarray | None = None
         self.last_probabilities: np.ndarray | None = None
         self.last_uniforms: np.ndarray | None = None  # the u of each segment, for a viewer of the draw
+
+    def set_alpha(self, alpha: float) -> None:
+        r"""A new $\alpha$ from the next batch on (eq. 12's tables are rebuilt)."""
+        self.alpha = float(alpha)
+        self.tables = rank_tables(self.capacity, self.alpha)  # k^-alpha and its cumulative sums, k = 1..capacity
 
     def add(
         self, obs: np.ndarray, action: np.ndarray, reward: float, next_obs: np.ndarray, terminated: bool
@@ -308,7 +300,7 @@ class SortedRankReplay(UniformReplay):
         """Store a transition at the maximum priority (strictly first); returns its slot."""
         slot = super().add(obs, action, reward, next_obs, terminated)
         self.max_priority = math.nextafter(self.max_priority, math.inf)  # = np.nextafter, on a Python float
-        self._store_one(slot, self.max_priority)  # (over the overwritten transition's, when the ring is full)
+        self._store(np.array([slot]), np.array([self.max_priority]))  # (over the overwritten transition's)
         return slot
 
     def sample(self, batch_size: int, beta: float = 1.0) -> Batch:
@@ -332,67 +324,37 @@ class SortedRankReplay(UniformReplay):
     def _draw(self, batch_size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         r"""The draw of eq. (12): the uniform $u$ of each segment, the rank (1 = highest priority) it
         falls on, that rank's probability $P$ and the slot that holds the rank, each of shape ``(M,)``."""
-        cum = self._cum_d_alpha[: self.size]
         u = stratified_uniforms(batch_size, self.rng)  # one per segment
-        rank_index = self._ranks_of(cum, u)  # = stratified_ranks(cum, batch_size, rng)
+        rank_index = inverse_cdf(self.tables[1][: self.size], u)
         ranks = rank_index + 1
-        probabilities = self._probabilities_of(ranks, cum)  # eq. (12)
-        return u, ranks, probabilities, self._slots_at(rank_index)
-
-    def set_alpha(self, alpha: float) -> None:
-        r"""A new $\alpha$ for the next batch (eq. 12's weights are recomputed)."""
-        self._cum_d_alpha = np.cumsum(rank_weights(self.capacity, float(alpha)))
-        self.alpha = float(alpha)
+        probabilities = rank_probabilities(self.size, self.alpha, ranks, self.tables)  # eq. (12)
+        return u, ranks, probabilities, self.sorted_slots()[rank_index]
 
     def update_priorities(self, indices: np.ndarray, priorities: np.ndarray) -> None:
         r"""Write the new priorities (eq. 14 or $|\delta|$) of the sampled slots; a slot drawn
-        several times gets the mean of its copies (`merge_duplicates`)."""
-        self._write(*self._checked(indices, priorities))
-
-    def _checked(self, indices: np.ndarray, priorities: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """A write-back as copies ``(slots, priorities)``; refused (the buffer keeps its previous
-        priorities) if a priority is NaN or infinite or a slot is not stored."""
+        several times gets the mean of its copies (`merge_duplicates`). Refused, the buffer keeping its
+        priorities, if a priority is NaN or infinite (`FloatingPointError`) or a slot is not stored."""
         slots = np.array(indices, dtype=np.int64)
         priorities = np.array(priorities, dtype=np.float64)
         assert slots.shape == priorities.shape and slots.ndim == 1, "one priority per sampled index, shape (B,)"
-        # (a sum is finite unless a value is NaN or infinite, or the values are near the float64 limit)
-        if not math.isfinite(priorities.sum()) and not np.isfinite(priorities).all():
+        if not np.isfinite(priorities).all():
             raise FloatingPointError("priority is NaN or infinite; the buffer keeps its previous priorities")
         if slots.shape[0] and (slots.min() < 0 or slots.max() >= self.size):
             raise IndexError(f"update_priorities: slots must be stored ones, 0 to {self.size - 1}; "
                              f"got {slots.min()} to {slots.max()}")
-        return slots, priorities
-
-    def _write(self, slots: np.ndarray, priorities: np.ndarray) -> None:
-        """Store a checked write-back: each slot once, at the mean of its copies."""
-        if slots.shape[0] == 0:
-            return
-        slots, values = merge_duplicates(slots, priorities)
-        self.max_priority = max(self.max_priority, self._store(slots, values))
-
-    def _ranks_of(self, cumulative: np.ndarray, u: np.ndarray) -> np.ndarray:
-        return inverse_cdf(cumulative, u)
-
-    def _probabilities_of(self, ranks: np.ndarray, cumulative: np.ndarray) -> np.ndarray:
-        """$P$ of eq. (12) for the drawn (1-based) ranks, among the ``cumulative.shape[0]`` stored."""
-        return rank_probabilities(cumulative.shape[0], self.alpha, ranks, normaliser=cumulative[-1])
+        if slots.shape[0]:
+            self.max_priority = max(self.max_priority, self._store(*merge_duplicates(slots, priorities)))
 
     # -- the order over ranks: what the fast sampler replaces ---------------------------------
     def sorted_slots(self) -> np.ndarray:
         """Stored slots from rank 1 (highest priority) to rank S."""
         return sorted_order(self.priority, self.size)
 
-    def _slots_at(self, rank_index: np.ndarray) -> np.ndarray:
-        return self.sorted_slots()[rank_index]
-
     def _store(self, slots: np.ndarray, values: np.ndarray) -> float:
         """Write new priorities (``slots`` distinct) and return the largest; the sorted sampler needs no
         other bookkeeping."""
         self.priority[slots] = values
         return float(values.max())
-
-    def _store_one(self, slot: int, value: float) -> None:
-        self.priority[slot] = value
 
     # -- what a viewer needs ----------------------------------------------------------------
     def priorities(self) -> np.ndarray:
@@ -408,7 +370,7 @@ class SortedRankReplay(UniformReplay):
 
     def probabilities(self) -> np.ndarray:
         """$P(j)$ of eq. (12) for every stored slot under the current ranks, shape ``(S,)``."""
-        return rank_probabilities(self.size, self.alpha)[self.ranks() - 1]
+        return rank_probabilities(self.size, self.alpha, self.ranks(), self.tables)
 
     # -- checkpointing -------------------------------------------------------------------------
     def state_dict(self) -> dict:
@@ -438,101 +400,30 @@ class RankBasedReplay(SortedRankReplay):
     r"""Rank-based prioritized replay as training uses it: `SortedRankReplay`'s batches, without
     sorting before each one.
 
-    A `dnper_edu.rank_order.RankOrder` keeps the exact order of the priorities up to date from the
-    slots written since the last batch (the new transition, the 64 written back), so a batch costs
-    about $O(\sqrt{S})$ instead of $O(S \log S)$. Same arguments as `SortedRankReplay`.
-
-    What training calls, one step at a time, is arranged so that the order costs two compiled calls:
-
-    * `update_priorities` of the batch just drawn checks the new priorities at once (a NaN is refused
-      by that call), averages the copies of a slot drawn twice (the float64 sum of the two, halved:
-      what `merge_duplicates` computes for two, to the bit), copies them and keeps them;
-    * `add` keeps the new transition's priority (the maximum, as in `SortedRankReplay.add`);
-    * `sample` stores both and draws, in `RankOrder.draw`: the uniforms, ranks, $P$ of eq. (12) (from
-      a table of $k^{-\alpha}$ built by `rank_weights`) and slots, the numbers `SortedRankReplay._draw`
-      computes, to the bit (tests compare them). Eq. (13) is `importance_weights`, as there.
-
-    Any read of the priorities (``priority``, `priorities`, `ranks`, `probabilities`, a checkpoint)
-    stores what waits first, so nothing can tell the difference, except the clock. (One thing does
-    tell: a reference to the ``priority`` array kept from before shows a write-back only after the next
-    draw or read. Read ``buffer.priority`` afresh, as every caller here does. Nor is the buffer for two
-    threads at once: a read may write.) Anything else (a slot drawn three times or more, slots the
-    caller chose or changed, a list of numbers) takes `SortedRankReplay`'s checked path at once:
-    `merge_duplicates`, then `RankOrder.assign`.
+    A `dnper_edu.rank_order.RankOrder` keeps the exact order of the priorities up to date as they are
+    written (the new transition, the batch written back), so a batch costs about $O(\sqrt{S})$ instead of
+    $O(S \log S)$; it draws in one compiled call the numbers `SortedRankReplay._draw` computes, to the bit
+    (tests compare them). Same arguments as `SortedRankReplay`.
     """
 
     sampler = "indexed"
-    _order: RankOrder | None = None  # (None while SortedRankReplay.__init__ sets up the priority array)
 
     def __init__(
         self, capacity: int, obs_dim: int, act_dim: int, alpha: float = 0.7, seed: int | None = None
     ) -> None:
         super().__init__(capacity, obs_dim, act_dim, alpha, seed)
-        self._order = RankOrder(self._priority)
-        self.inverse_cdf_min = 2**16  # from this capacity on, a full buffer draws through InverseCDF
-        self._inverse_cdf: InverseCDF | None = None
-        self._d_alpha = rank_weights(self.capacity, self.alpha)  # k^-alpha of every rank (eq. 12's numerator)
-
-    # every read of the priorities stores what waits first
-    @property
-    def priority(self) -> np.ndarray:
-        """The priority of every slot, shape ``(capacity,)`` (as in `SortedRankReplay`)."""
-        self.flush()
-        return self._priority
-
-    @priority.setter
-    def priority(self, value: np.ndarray) -> None:
-        self.flush()
-        self._priority = value
-
-    def update_priorities(self, indices: np.ndarray, priorities: np.ndarray) -> None:
-        r"""`SortedRankReplay.update_priorities`, the same numbers: checked now, stored with the next draw
-        (the write-back of the batch just drawn) or at once (anything else)."""
-        if (
-            indices is self.last_indices
-            and type(priorities) is np.ndarray  # (not a subclass: a masked array takes the checked path)
-            and priorities.shape == indices.shape
-            and priorities.dtype in (np.float32, np.float64)
-        ):
-            kept, largest = self._order.defer_write_back(indices, priorities)  # (if unchanged since the draw)
-            if kept:
-                self.max_priority = max(self.max_priority, largest)
-                return
-        self._write(*self._checked(indices, priorities))
-
-    def flush(self) -> None:
-        """Store what waits: the last write-back, a new transition's priority."""
-        if self._order is not None:
-            self._order.flush()
+        self._order = RankOrder(self.priority)
 
     def _draw(self, batch_size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """`SortedRankReplay._draw` in one compiled call (`RankOrder.draw`), which also stores what
-        waits: the same numbers from the same generator."""
-        grid = None
-        if self.size == self.capacity and self.capacity >= self.inverse_cdf_min:
-            if self._inverse_cdf is None:
-                self._inverse_cdf = InverseCDF(self._cum_d_alpha)
-            grid = self._inverse_cdf
-        return self._order.draw(self.rng.random(batch_size), self._cum_d_alpha, self._d_alpha, grid)
-
-    def set_alpha(self, alpha: float) -> None:
-        super().set_alpha(alpha)
-        self._d_alpha = rank_weights(self.capacity, self.alpha)
-        self._inverse_cdf = None
+        d_alpha, cumulative = self.tables
+        return self._order.draw(self.rng.random(batch_size), cumulative, d_alpha)
 
     def sorted_slots(self) -> np.ndarray:
         return self._order.order()
 
-    def _slots_at(self, rank_index: np.ndarray) -> np.ndarray:
-        return self._order.slots_at(rank_index)
-
     def _store(self, slots: np.ndarray, values: np.ndarray) -> float:
         return self._order.assign(slots, values, self.size)  # writes priority[slots] and keeps the order
 
-    def _store_one(self, slot: int, value: float) -> None:
-        self._order.defer_one(slot, value, self.size)  # (stored with the next draw, or read)
-
     def load_state_dict(self, state: dict) -> None:
-        self.flush()  # as the reference has it: the write-back went in before (a refused checkpoint keeps it)
         super().load_state_dict(state)
         self._order.rebuild(self.size)

@@ -9,6 +9,8 @@ runs/NAME/
                    priority_max, beta
   eval.csv         step, episode, mean_return, std_return            one row per evaluation
   checkpoint.pt    the latest checkpoint (networks, optimisers, buffer, noise, RNGs, counters)
+  platform.json    where it was trained: one record per training session whose platform differs
+                   from the one before (dnper_edu.provenance), with the step it started at
   .lock            held (an OS file lock) by the one process training the run; names its PID
 ```
 
@@ -17,10 +19,10 @@ file had, so resuming drops the rows written after it and no step appears twice.
 written atomically (temporary file, fsync, rename) and read with ``torch.load(weights_only=True)``:
 loading one can never run code.
 
-One process at a time trains a run folder: `RunDir.lock` takes an OS lock on ``.lock``
-(``fcntl.flock``), which the kernel releases when the process ends however it ends, so a lock
-left by a dead process never blocks anyone. A second trainer is refused with one line naming the
-process that holds the folder.
+One process at a time trains a run folder: `RunDir.lock` takes an OS lock on ``.lock`` (the
+`filelock` package: ``flock`` on Linux and macOS, ``msvcrt.locking`` on Windows), which the system
+releases when the process ends however it ends, so a lock left by a dead process never blocks
+anyone. A second trainer is refused with one line naming the process that holds the folder.
 
 A folder that cannot be written (its parent missing, no permission, the disk full) is a
 `dnper_edu.errors.RunFolderError` naming the folder and the reason; when writing a checkpoint
@@ -32,29 +34,29 @@ from __future__ import annotations
 import contextlib
 import csv
 import errno
+import json
 import math
 import os
 import pickle
 import tempfile
+import time
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import filelock
 import numpy as np
 import torch
 
 from .config import Config
 from .errors import CheckpointError, ConfigError, RunFolderError
-
-try:
-    import fcntl
-except ImportError:  # Windows: no advisory locks; the folder is then not protected
-    fcntl = None  # type: ignore[assignment]
+from .events import EpisodeEnd, Evaluation, UpdateLog
 
 CHECKPOINT_FORMAT = "dnper-edu-checkpoint"
 CHECKPOINT_VERSION = 3  # 2: the python RNG state; 3: exact rank sampler, independent per-role streams
 CHECKPOINT_NAME = "checkpoint.pt"
+PLATFORM_NAME = "platform.json"
 
 COLUMNS = {
     "episodes": ("episode", "step", "return", "length", "wall_time"),
@@ -161,6 +163,7 @@ class RunDir:
             for name in COLUMNS:
                 (self.path / f"{name}.csv").unlink(missing_ok=True)
             self.checkpoint_path.unlink(missing_ok=True)
+            (self.path / PLATFORM_NAME).unlink(missing_ok=True)
             config.save(self.path / "config.json")
         except OSError as err:
             raise RunFolderError(f"cannot write to the run folder {self.path} ({_reason(err)})") from None
@@ -178,37 +181,46 @@ class RunDir:
     # -- one trainer per folder ----------------------------------------------------------------
     def lock(self) -> None:
         """Take the folder's lock for this process (again: a no-op), or refuse with the holder's PID."""
-        if getattr(self, "_lock_file", None) is not None or fcntl is None:
+        if getattr(self, "_lock", None) is not None:
             return
         path = self.path / ".lock"
+        lock = filelock.FileLock(path, timeout=0, thread_local=False)  # (released by whichever thread finishes)
         try:
-            f = open(path, "a+")  # noqa: SIM115 (held open while training)
-        except OSError as err:
-            raise RunFolderError(f"cannot write to the run folder {self.path} ({_reason(err)})") from None
-        try:
-            fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            f.seek(0)
-            holder = f.read().strip() or "another process"
-            f.close()
+            lock.acquire()
+        except filelock.Timeout:
+            holder = "another process"
+            with contextlib.suppress(OSError, UnicodeDecodeError):  # (Windows: a locked file may not be read)
+                holder = path.read_text().strip() or holder
             raise RunFolderError(
                 f"{self.path} is being trained by process {holder}; stop it first (one trainer per run folder)"
             ) from None
-        f.seek(0)
-        f.truncate()
-        f.write(f"{os.getpid()}\n")
-        f.flush()
-        self._lock_file = f
+        except OSError as err:
+            raise RunFolderError(f"cannot write to the run folder {self.path} ({_reason(err)})") from None
+        with contextlib.suppress(OSError):  # who holds it, for the message above (best effort)
+            path.write_text(f"{os.getpid()}\n")
+        self._lock = lock
 
     def unlock(self) -> None:
-        """Release the folder (the kernel also does it when the process ends)."""
-        f = getattr(self, "_lock_file", None)
-        if f is not None:
+        """Release the folder (the operating system also does it when the process ends)."""
+        lock = getattr(self, "_lock", None)
+        if lock is not None:
             with contextlib.suppress(OSError):
-                f.seek(0)
-                f.truncate()
-            f.close()  # closing the file releases the lock
-            self._lock_file = None
+                (self.path / ".lock").write_text("")
+            lock.release()
+            self._lock = None
+
+    # -- where it was trained ----------------------------------------------------------------------
+    def record_platform(self, record: dict[str, Any], step: int) -> None:
+        """Add this session's platform to ``platform.json``, unless it is the one the last session recorded."""
+        sessions = read_platforms(self.path)
+        if sessions and {k: v for k, v in sessions[-1].items() if k not in ("step", "started")} == record:
+            return
+        sessions.append({"step": int(step), "started": time.strftime("%Y-%m-%d %H:%M:%S"), **record})
+        try:
+            text = json.dumps({"sessions": sessions}, indent=2) + "\n"
+            _atomic_write_bytes(self.path / PLATFORM_NAME, text.encode())
+        except OSError as err:
+            raise RunFolderError(f"cannot write to the run folder {self.path} ({_reason(err)})") from None
 
     def open_logs(self) -> dict[str, CsvLog]:
         return {name: CsvLog(self.path / f"{name}.csv", cols) for name, cols in COLUMNS.items()}
@@ -234,6 +246,64 @@ class RunDir:
 
     def load_checkpoint(self) -> dict[str, Any]:
         return load_checkpoint(self.checkpoint_path)
+
+    def checkpoint_of_run(self) -> tuple[Config, dict[str, Any]]:
+        """The run's config and its checkpoint, checked to belong together (same algorithm, same environment)."""
+        config = self.config()
+        state = self.load_checkpoint()
+        saved = state.get("config", {})
+        for key in ("algo", "env_id"):
+            if saved.get(key) != getattr(config, key):
+                raise CheckpointError(
+                    f"{self.checkpoint_path} belongs to a run with {key} {saved.get(key)!r}, "
+                    f"but {self.path / 'config.json'} says {getattr(config, key)!r}: it is another run's checkpoint"
+                )
+        return config, state
+
+    def resumable(self, total_steps: int | None = None) -> tuple[Config, dict[str, Any]]:
+        """What resuming the run needs: its config (with a new ``total_steps``, saved to config.json, if one is
+        given) and its checkpoint. A PPO run is refused: Stable-Baselines3's runs cannot be resumed half-way."""
+        if self.config().algo == "ppo":
+            raise CheckpointError(f"{self.path} is a PPO run (Stable-Baselines3): it cannot be resumed, only redone")
+        config, state = self.checkpoint_of_run()
+        if total_steps is not None and total_steps != config.total_steps:
+            config = config.replace(total_steps=total_steps)  # (beta keeps the horizon fixed at the start)
+            config.save(self.path / "config.json")
+        return config, state
+
+
+class RunLog:
+    """The run folder's three CSV logs, written from the training loop's events: an observer of
+    `dnper_edu.training.Trainer`, which also tells it when to open and close the files."""
+
+    def __init__(self, folder: RunDir) -> None:
+        self.folder = folder
+        self._logs: dict[str, CsvLog] = {}
+
+    def open(self) -> None:
+        if not self._logs:
+            self._logs = self.folder.open_logs()
+
+    def close(self) -> None:
+        for log in self._logs.values():
+            log.close()
+        self._logs = {}
+
+    def rows(self) -> dict[str, int]:
+        """How many rows each log holds (a checkpoint records it: resuming drops the rows written after)."""
+        return {name: log.n_rows for name, log in self._logs.items()}
+
+    def __call__(self, event: Any) -> None:
+        if not self._logs:
+            return
+        if isinstance(event, EpisodeEnd):
+            self._logs["episodes"].write({"episode": event.episode, "step": event.step, "return": event.ret,
+                                          "length": event.length, "wall_time": round(event.wall_time, 3)})
+        elif isinstance(event, UpdateLog):
+            self._logs["updates"].write({"step": event.step, "update": event.update, **event.metrics})
+        elif isinstance(event, Evaluation):
+            self._logs["eval"].write({"step": event.step, "episode": event.episode,
+                                      "mean_return": event.mean_return, "std_return": event.std_return})
 
 
 def save_atomic(obj: Any, path: Path) -> None:
@@ -299,6 +369,30 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
             f"{CHECKPOINT_VERSION}: start the run again, or resume it with the dnper-edu that wrote it"
         )
     return state
+
+
+def read_platforms(path: str | Path) -> list[dict[str, Any]]:
+    """The sessions of a run folder's ``platform.json`` (``[]`` if it has none, as runs before dnper-edu
+    recorded platforms)."""
+    file = Path(path) / PLATFORM_NAME
+    if not file.exists():
+        return []
+    try:
+        sessions = json.loads(file.read_text()).get("sessions", [])
+    except (json.JSONDecodeError, UnicodeDecodeError, AttributeError):
+        raise CheckpointError(f"{file} is not a platform record (JSON with a list of sessions)") from None
+    return [s for s in sessions if isinstance(s, dict)]
+
+
+def run_platform(path: str | Path) -> dict[str, Any] | None:
+    """The platform a run was trained on, if every session had the same one (``None``: not recorded, or
+    trained on several: then the first session's record is in `read_platforms`)."""
+    from .provenance import differences
+
+    sessions = read_platforms(path)
+    if not sessions or any(differences(sessions[0], s) for s in sessions[1:]):
+        return None
+    return {k: v for k, v in sessions[0].items() if k not in ("step", "started")}
 
 
 @dataclass

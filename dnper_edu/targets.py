@@ -130,10 +130,7 @@ def td_error(y: Array, q: Array) -> Array:
         y: targets $y_i$, shape ``(K, B)``.
         q: current estimates $Q_i(s_t, a_t)$, shape ``(K, B)``.
 
-    Both may be tensors or NumPy arrays, with the same float32 numbers either way: each step (a
-    subtraction, an absolute value, the sum of the $K \le 2$ terms, which is one addition) is one
-    correctly rounded float32 operation, done in the same order in both. Training passes NumPy views of
-    the tensors, which costs less than the three PyTorch operations (``docs/performance.md``).
+    Both may be tensors (what training passes) or NumPy arrays (the chapters' exercises).
 
     Returns:
         $\delta_t$, shape ``(B,)``, of the inputs' type.

@@ -4,10 +4,11 @@ The CLI, the notebooks and the terminal app all run `Trainer`. It follows the pa
 Table I: act with exploration noise (eq. 1), store the transition, and once ``learning_starts``
 steps have filled the buffer with random-action data, perform one update per environment step.
 
-The loop reports what happens through **events** (`EpisodeEnd`, `UpdateLog`,
-`UpdateTrace`, `Evaluation`, `Checkpointed`, `Paused`, `Finished`) to any number
-of observers (callables taking an event). It never draws or prints anything itself. A
-`Control` lets another thread pause it, step it one update at a time, or stop it.
+The loop reports what happens through **events** (`dnper_edu.events`: `EpisodeEnd`, `UpdateLog`,
+`UpdateTrace`, `Evaluation`, `Checkpointed`, `Paused`, `Finished`, `EnvStep`) to any number of observers
+(callables taking an event); the run folder's logs are one of them (`dnper_edu.runs.RunLog`). It never
+draws or prints anything itself. A `dnper_edu.control.Control` lets another thread pause it, step it
+one update at a time, or stop it.
 
 Determinism: given the seed, the environment's reset seeds, the warm-up actions, the exploration
 noise, the network initialisation, the replay sampler and the target noise each come from their own
@@ -21,10 +22,8 @@ never reseeds torch's or numpy's global generators.
 
 from __future__ import annotations
 
-import random
-import threading
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -32,149 +31,30 @@ from typing import Any
 import numpy as np
 import torch
 
-from . import seeding
+from . import portable, seeding
 from .algorithms import Agent, AlgoSpec, make_replay, resolve_spec
+from .checkpoint import restore_trainer, resume_trainer, trainer_state
 from .config import Config
+from .control import Control
 from .envs import EnvInfo, env_info, make_env
-from .errors import CheckpointError, NumericalError
+from .errors import ConfigError, NumericalError
 from .evaluation import evaluate
+from .events import (
+    Checkpointed,
+    EnvStep,
+    EpisodeEnd,
+    Evaluation,
+    Event,
+    Finished,
+    Observer,
+    Paused,
+    UpdateLog,
+    UpdateTrace,
+)
 from .noise import make_noise
+from .provenance import platform_record
 from .replay import beta_by_step
-from .runs import RunDir
-
-
-# -- events ------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class EpisodeEnd:
-    step: int
-    episode: int
-    ret: float
-    length: int
-    wall_time: float
-
-
-@dataclass(frozen=True)
-class UpdateLog:
-    step: int
-    update: int
-    metrics: dict[str, float]
-
-
-@dataclass(frozen=True)
-class UpdateTrace:
-    step: int
-    trace: dict[str, Any]
-
-
-@dataclass(frozen=True)
-class Evaluation:
-    step: int
-    episode: int
-    mean_return: float
-    std_return: float
-    returns: tuple[float, ...]
-
-
-@dataclass(frozen=True)
-class Checkpointed:
-    step: int
-    path: Path
-
-
-@dataclass(frozen=True)
-class Paused:
-    """The loop is waiting for a resume or a step (sent once each time it starts waiting)."""
-
-    step: int
-    updates: int
-
-
-@dataclass(frozen=True)
-class EnvStep:
-    """One environment step: what the agent saw and did (sent only if ``Trainer.step_events``)."""
-
-    step: int
-    episode: int
-    obs: np.ndarray
-    action: np.ndarray
-    reward: float
-
-
-@dataclass(frozen=True)
-class Finished:
-    step: int
-    reason: str  # "done" (total_steps reached), "partial" (run(steps=...) ended), "stopped", "error"
-    wall_time: float
-
-
-Event = EpisodeEnd | UpdateLog | UpdateTrace | Evaluation | Checkpointed | Paused | Finished | EnvStep
-Observer = Callable[[Event], None]
-
-
-# -- control channel ---------------------------------------------------------------------------
-class Control:
-    """Thread-safe pause / resume / step-one-update / stop, for a UI driving the loop."""
-
-    def __init__(self, paused: bool = False) -> None:
-        self._cond = threading.Condition()
-        self.state = "paused" if paused else "running"  # running | paused | stepping
-        self.stop_requested = False
-        self.checkpoint_requested = False
-
-    @property
-    def paused(self) -> bool:
-        return self.state == "paused"
-
-    def pause(self) -> None:
-        with self._cond:
-            if self.state == "running":
-                self.state = "paused"
-
-    def resume(self) -> None:
-        with self._cond:
-            self.state = "running"
-            self._cond.notify_all()
-
-    def toggle(self) -> None:
-        if self.state == "running":
-            self.pause()
-        else:
-            self.resume()
-
-    def step(self) -> None:
-        """When paused, let the loop run until exactly one more update has happened."""
-        with self._cond:
-            if self.state == "paused":
-                self.state = "stepping"
-                self._cond.notify_all()
-
-    def stop(self) -> None:
-        with self._cond:
-            self.stop_requested = True
-            self._cond.notify_all()
-
-    def request_checkpoint(self) -> None:
-        """Ask the loop to write a checkpoint at its next safe point (also while paused)."""
-        with self._cond:
-            self.checkpoint_requested = True
-            self._cond.notify_all()
-
-    def take_checkpoint_request(self) -> bool:
-        with self._cond:
-            requested, self.checkpoint_requested = self.checkpoint_requested, False
-            return requested
-
-    def gate(self) -> bool:
-        """Called by the loop before every env step: wait while paused; False once stop was asked."""
-        with self._cond:
-            while self.state == "paused" and not self.stop_requested and not self.checkpoint_requested:
-                self._cond.wait(timeout=0.1)
-            return not self.stop_requested
-
-    def update_done(self) -> None:
-        with self._cond:
-            if self.state == "stepping":
-                self.state = "paused"
+from .runs import RunDir, RunLog
 
 
 def episode_seed(run_seed: int, episode: int) -> int:
@@ -234,8 +114,18 @@ class Trainer:
     ) -> None:
         if config.beta_steps is None:  # beta's horizon is fixed now, and recorded in config.json
             config = config.replace(beta_steps=config.total_steps)
-        self.config = config
+        if portable.active() != config.portable:  # the kernels were chosen when torch loaded: say so, and how
+            if config.portable:
+                raise ConfigError("portable is set, but this process chose its kernels when torch loaded: run "
+                                  "with dnper-edu train --portable (or call dnper_edu.portable.enable() before "
+                                  "importing torch)")
+            config = config.replace(portable=True)  # the environment chose portable kernels: record it
         self.spec: AlgoSpec = resolve_spec(config)
+        # every choice the algorithm makes is written out (config.json then says what ran: td3 with rank
+        # replay records priority td)
+        config = config.replace(replay=self.spec.replay, priority=self.spec.priority,
+                                actor_objective=self.spec.actor_objective, policy_delay=self.spec.policy_delay)
+        self.config = config
         self.env = make_env(config.env_id)
         self.eval_env = make_env(config.env_id)
         self.info: EnvInfo = env_info(config.env_id, self.env)
@@ -251,16 +141,14 @@ class Trainer:
         self.observers: list[Observer] = list(observers)
         self.control = control
         self.step_events = False  # emit an EnvStep event after every environment step (a live view of the agent)
-        self.run_dir = None
+        self.run_dir = self.log = None
         if run_dir is not None:  # created only now that the config and environment passed their checks
             self.run_dir = RunDir(run_dir)
             self.run_dir.create(config)
-        self._logs: dict[str, Any] = {}
+            self.log = RunLog(self.run_dir)
 
-        self.step = 0
-        self.episode = 0
+        self.step = self.episode = self.episode_length = 0
         self.episode_return = 0.0
-        self.episode_length = 0
         self.episode_actions: list[np.ndarray] = []
         self.episode_returns: list[float] = []
         self.episode_end_steps: list[int] = []  # the step at which each episode ended
@@ -271,71 +159,18 @@ class Trainer:
         self._obs: np.ndarray | None = None
         self._last_metrics: dict[str, Any] = {}
 
-    # -- the run folder --------------------------------------------------------------------
     @classmethod
     def resume(
         cls, run_dir: str | Path, observers: Iterable[Observer] = (), control: Control | None = None,
         total_steps: int | None = None,
     ) -> Trainer:
         """Continue the run in ``run_dir`` from its last checkpoint (optionally to a new total)."""
-        folder = RunDir(run_dir)
-        folder.config()  # a folder that is not a run is refused before anything is written to it
-        folder.lock()  # first: another trainer may be writing this folder right now
-        try:
-            return cls._resume(folder, observers, control, total_steps)
-        except BaseException:
-            folder.unlock()
-            raise
-
-    @classmethod
-    def _resume(
-        cls, folder: RunDir, observers: Iterable[Observer], control: Control | None, total_steps: int | None
-    ) -> Trainer:
-        config = folder.config()
-        if config.algo == "ppo":
-            raise CheckpointError(f"{folder.path} is a PPO run (Stable-Baselines3): it cannot be resumed, only redone")
-        state = folder.load_checkpoint()
-        saved = state.get("config", {})
-        for key in ("algo", "env_id"):
-            if saved.get(key) != getattr(config, key):
-                raise CheckpointError(
-                    f"{folder.checkpoint_path} was written by a {key} {saved.get(key)!r} run, "
-                    f"but {folder.path / 'config.json'} says {getattr(config, key)!r}"
-                )
-        if total_steps is not None and total_steps != config.total_steps:
-            # beta keeps the horizon fixed when the run started (config.beta_steps)
-            config = config.replace(total_steps=total_steps)
-            config.save(folder.path / "config.json")
-        trainer = cls(config, None, observers, control)
-        trainer.run_dir = folder
-        folder.remove_stale_temporaries()
-        trainer.load_state_dict(state)
-        folder.truncate_logs(state["log_rows"])
-        return trainer
-
-    def _open_logs(self) -> None:
-        if self.run_dir is None or self._logs:
-            return
-        self._logs = self.run_dir.open_logs()
-
-    def _log(self, event: Event) -> None:
-        if not self._logs:
-            return
-        if isinstance(event, EpisodeEnd):
-            self._logs["episodes"].write(
-                {"episode": event.episode, "step": event.step, "return": event.ret,
-                 "length": event.length, "wall_time": round(event.wall_time, 3)}
-            )
-        elif isinstance(event, UpdateLog):
-            self._logs["updates"].write({"step": event.step, "update": event.update, **event.metrics})
-        elif isinstance(event, Evaluation):
-            self._logs["eval"].write(
-                {"step": event.step, "episode": event.episode, "mean_return": event.mean_return,
-                 "std_return": event.std_return}
-            )
+        return resume_trainer(cls, run_dir, observers, control, total_steps)
 
     def emit(self, event: Event) -> None:
-        self._log(event)
+        """Send ``event`` to the run folder's logs and to every observer."""
+        if self.log is not None:
+            self.log(event)
         for observer in self.observers:
             observer(event)
 
@@ -449,7 +284,10 @@ class Trainer:
     def _run(self, steps: int | None) -> TrainResult:
         cfg, control = self.config, self.control
         end = cfg.total_steps if steps is None else min(cfg.total_steps, self.step + steps)
-        self._open_logs()
+        if self.log is not None:
+            self.log.open()
+        if self.run_dir is not None:  # where this session trains (platform.json; threads set just now)
+            self.run_dir.record_platform(platform_record(), self.step)
         self._t0 = time.perf_counter() - (self.wall_time - self._elapsed_before)
         reason = "done"
         try:
@@ -479,7 +317,8 @@ class Trainer:
                     self.save_checkpoint()
         except BaseException:
             self.emit(Finished(self.step, "error", self.wall_time))
-            self._close_logs()
+            if self.log is not None:
+                self.log.close()
             raise
         final = None
         if self.step >= cfg.total_steps:
@@ -489,72 +328,27 @@ class Trainer:
         if reason == "stopped" or self.step >= cfg.total_steps:
             self.save_checkpoint()
         self.emit(Finished(self.step, reason, self.wall_time))
-        self._close_logs()
+        if self.log is not None:
+            self.log.close()
         return TrainResult(self.step, self.episode, reason, final, list(self.episode_returns))
-
-    def _close_logs(self) -> None:
-        for log in self._logs.values():
-            log.close()
-        self._logs = {}
 
     # -- checkpoints ------------------------------------------------------------------------
     def save_checkpoint(self) -> Path | None:
         """Write the whole training state to the run folder (atomically); emit `Checkpointed`."""
         if self.run_dir is None:
             return None
-        self._open_logs()
+        self.log.open()
         path = self.run_dir.save_checkpoint(self.state_dict())
         self.emit(Checkpointed(self.step, path))
         return path
 
     def state_dict(self) -> dict[str, Any]:
-        return {
-            "config": self.config.to_dict(),
-            "agent": self.agent.state_dict(),
-            "buffer": self.buffer.state_dict(),
-            "noise": self.noise.state_dict(),
-            "rng": self.rng.bit_generator.state,
-            "torch_rng": torch.get_rng_state(),
-            "python_rng": random.getstate(),  # unused by the library; kept so observers' draws resume too
-            "counters": {
-                "step": self.step, "episode": self.episode,
-                "episode_return": self.episode_return, "episode_length": self.episode_length,
-                "best_return": float(self.best_return), "wall_time": self.wall_time,
-            },
-            "episode_actions": torch.as_tensor(
-                np.asarray(self.episode_actions, dtype=np.float32).reshape(-1, self.info.act_dim)
-            ),
-            "episode_returns": list(self.episode_returns),
-            "episode_end_steps": list(self.episode_end_steps),
-            "log_rows": {name: log.n_rows for name, log in self._logs.items()},
-        }
+        """Everything a checkpoint holds (`dnper_edu.checkpoint.trainer_state`)."""
+        return trainer_state(self)
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        self.agent.load_state_dict(state["agent"])
-        self.buffer.load_state_dict(state["buffer"])
-        self.noise.load_state_dict(state["noise"])
-        self.rng.bit_generator.state = state["rng"]
-        torch.set_rng_state(state["torch_rng"])
-        version, internal, gauss = state["python_rng"]
-        random.setstate((version, tuple(internal), gauss))
-        c = state["counters"]
-        self.step, self.episode = int(c["step"]), int(c["episode"])
-        self.best_return = float(c["best_return"])
-        self._elapsed_before = float(c["wall_time"])
-        self._t0 = time.perf_counter()
-        self.episode_returns = [float(r) for r in state["episode_returns"]]
-        self.episode_end_steps = [int(s) for s in state["episode_end_steps"]]
-        # bring the environment back to the same point of the same episode by replaying it
-        noise_state = self.noise.state_dict()
-        self._reset_episode()
-        self.noise.load_state_dict(noise_state)
-        for action in state["episode_actions"].numpy():
-            self._obs, reward, _, _, _ = self.env.step(action)
-            self.episode_actions.append(action)
-            self.episode_length += 1
-            self.episode_return += float(reward)
-        if abs(self.episode_return - float(c["episode_return"])) > 1e-6:
-            raise CheckpointError("the environment did not replay to the checkpointed state")
+        """Continue from a checkpoint's state (`dnper_edu.checkpoint.restore_trainer`)."""
+        restore_trainer(self, state)
 
 
 def train(config: Config, run_dir: str | Path | None = None, observers: Iterable[Observer] = ()) -> TrainResult:

@@ -134,3 +134,45 @@ def test_act_is_bounded_and_deterministic_without_noise():
     a = agent.act(s)
     assert a.shape == (1,) and np.array_equal(a, agent.act(s))
     assert np.all(np.abs(agent.act(s, np.array([50.0]))) <= 2.0)
+
+
+def test_a_switch_changes_one_piece():
+    """--replay rank on an algorithm without a priority gives it PER's |delta| + eps, not eq. 14: the replay is
+    the one piece that changes; --priority says otherwise explicitly."""
+    from dnper_edu.config import Config
+
+    assert resolve_spec(Config(algo="td3", replay="rank")).priority == "td"
+    assert resolve_spec(Config(algo="ddpg", replay="rank")).priority == "td"
+    assert resolve_spec(Config(algo="td3", replay="rank", priority="dnper")).priority == "dnper"
+    assert resolve_spec(Config(algo="dnper", replay="uniform")).priority is None
+    td3 = resolve_spec(Config(algo="td3", replay="rank"))
+    assert (td3.n_critics, td3.policy_delay, td3.actor_objective, td3.target_noise) == (2, 2, "q1", True)
+
+
+def test_train_records_what_ran(tmp_path):
+    import json
+
+    from dnper_edu.cli import main
+
+    run = tmp_path / "td3-rank"
+    assert main(["train", "--algo", "td3", "--replay", "rank", "--total-steps", "250", "--learning-starts", "200",
+                 "--eval-every", "0", "--eval-episodes", "1", "--quiet", "--out", str(run)]) == 0
+    config = json.loads((run / "config.json").read_text())
+    assert (config["replay"], config["priority"], config["policy_delay"]) == ("rank", "td", 2)
+
+
+def test_the_module_table_is_the_algorithms_table():
+    """The table at the top of dnper_edu.algorithms says what ALGORITHMS holds (one knowledge, checked)."""
+    import dnper_edu.algorithms as algorithms
+
+    rows = [line for line in algorithms.__doc__.splitlines() if line.startswith("| ") and "---" not in line][1:]
+    shown = {r.split("|")[1].strip(): [c.strip() for c in r.split("|")[2:-1]] for r in rows}
+    assert set(shown) == set(ALGORITHMS)
+    for name, spec in ALGORITHMS.items():
+        critics, replay, actor, delay, noise = shown[name]
+        assert int(critics) == spec.n_critics and int(delay) == spec.policy_delay
+        assert replay.startswith("uniform" if spec.replay == "uniform" else "rank-based")
+        assert ("eq. 14" in replay) == (spec.priority == "dnper") and ("delta" in replay) == (spec.priority == "td")
+        assert ("min" in actor) == (spec.actor_objective == "min")
+        assert noise == ("none" if not spec.target_noise else
+                         "clipped, one per critic" if spec.independent_target_noise else "clipped, shared")

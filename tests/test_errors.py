@@ -141,10 +141,10 @@ def test_checkpoint_of_another_algorithm_is_refused(finished_run, tmp_path, caps
     other = tmp_path / "td3"
     train(tiny(algo="td3", total_steps=300), other)
     (other / "checkpoint.pt").write_bytes((finished_run / "checkpoint.pt").read_bytes())
-    with pytest.raises(CheckpointError, match="written by a algo 'dnper' run"):
+    with pytest.raises(CheckpointError, match="belongs to a run with algo 'dnper'"):
         Trainer.resume(other)
     assert main(["eval", str(other)]) == 2
-    assert "belongs to a dnper" in one_line(capsys)
+    assert "belongs to a run with algo 'dnper', but " in one_line(capsys)
 
 
 def test_resume_refuses_changed_settings(finished_run, capsys):
@@ -168,3 +168,51 @@ def test_wrong_type_in_config_file(tmp_path, capsys):
     (tmp_path / "c.json").write_text('{"batch_size": "sixty-four"}')
     assert main(["train", "--config", str(tmp_path / "c.json"), "--quiet"]) == 2
     assert "batch_size must be an integer" in one_line(capsys)
+
+
+def without_module(monkeypatch, missing):
+    """As if ``missing`` were not installed (the base install, without an extra)."""
+    import importlib.util
+
+    find_spec = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == missing else find_spec(name, *a))
+
+
+def test_ppo_without_the_compare_extra_is_one_line_and_creates_nothing(monkeypatch, tmp_path, capsys):
+    without_module(monkeypatch, "stable_baselines3")
+    assert main(["train", "--algo", "ppo", "--out", str(tmp_path / "ppo"), "--quiet"]) == 2
+    assert 'pip install "dnper-edu[compare]"' in one_line(capsys)
+    assert main(["compare", "--algos", "dnper,ppo", "--seeds", "0", "--out", str(tmp_path / "grid"), "--quiet"]) == 2
+    assert 'pip install "dnper-edu[compare]"' in one_line(capsys)
+    assert not (tmp_path / "ppo").exists() and not (tmp_path / "grid").exists()
+
+
+def test_ray_without_the_ray_extra_is_one_line_and_creates_nothing(monkeypatch, tmp_path, capsys):
+    without_module(monkeypatch, "ray")
+    assert main(["compare", "--backend", "ray", "--seeds", "0", "--out", str(tmp_path / "grid"), "--quiet"]) == 2
+    assert 'pip install "dnper-edu[ray]"' in one_line(capsys)
+    assert not (tmp_path / "grid").exists()
+
+
+def test_compare_and_report_need_no_git(monkeypatch, tmp_path, capsys):
+    """Without git on PATH (an installed wheel, a machine without it) the grid records the package version and
+    no commit, and the report says so."""
+    import json
+
+    from dnper_edu import __version__
+    from dnper_edu.provenance import source_commit
+
+    monkeypatch.setenv("PATH", str(tmp_path / "no-git-here"))
+    source_commit.cache_clear()
+    try:
+        budgets = tmp_path / "budgets.json"
+        budgets.write_text(json.dumps({"Pendulum-v1": {"total_steps": 300, "learning_starts": 100, "eval_every": 0,
+                                                       "eval_episodes": 1, "checkpoint_every": 0}}))
+        assert main(["compare", "--algos", "dnper", "--seeds", "0", "--budgets", str(budgets), "--workers", "1",
+                     "--out", str(tmp_path / "grid"), "--quiet"]) == 0
+        command = json.loads((tmp_path / "grid" / "grid.json").read_text())["commands"][0]
+        assert command["version"] == __version__ and command["commit"] is None
+        assert main(["report", str(tmp_path / "grid")]) == 0
+        assert f"dnper-edu {__version__} (commit not known)" in (tmp_path / "grid" / "report" / "report.md").read_text()
+    finally:
+        source_commit.cache_clear()

@@ -6,11 +6,11 @@ import signal
 import subprocess
 import sys
 import time
+import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
-import tomllib
 import torch
 
 from dnper_edu import seeding
@@ -208,6 +208,99 @@ def test_packaging():
     torch_req = next(d for d in project["dependencies"] if d.startswith("torch"))
     floor = tuple(int(x) for x in torch_req.split(">=")[1].split(",")[0].split("."))
     assert floor >= (2, 4), "Adam(fused=True) on CPU tensors needs torch 2.4"
+
+
+def test_the_python_floor_is_the_one_tested():
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    floor = tuple(int(x) for x in project["requires-python"].removeprefix(">=").split("."))
+    assert floor <= sys.version_info[:2], "the suite must run on the lowest Python the package claims"
+    assert f"Programming Language :: Python :: {floor[0]}.{floor[1]}" in project["classifiers"]
+    assert {"Homepage", "Source", "Documentation"} <= set(project["urls"])
+
+
+def test_the_commands_import_no_heavy_library_before_they_parse():
+    """--help and a mistyped option answer at once: neither command imports torch, gymnasium, numba or
+    textual before its arguments are parsed."""
+    code = ("import sys, dnper_edu, dnper_edu.cli, dnper_tui.cli; "
+            "print(sorted(m for m in ('torch', 'gymnasium', 'numba', 'textual', 'numpy') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
+    assert out.stdout.strip() == "[]"
+
+
+def test_a_wheel_installs_and_both_commands_answer_help(tmp_path):
+    """pip install of the package into a fresh virtual environment (without its dependencies: --help needs
+    none), then both commands' --help; the sdist ships no tests (they need the repository)."""
+    import shutil
+    import tarfile
+    import venv
+    import zipfile
+
+    source, dist = tmp_path / "source", tmp_path / "dist"  # (a copy: the build leaves build/ and egg-info)
+    source.mkdir()
+    for name in ("pyproject.toml", "README.md", "LICENSE", "MANIFEST.in", "dnper_edu", "tui", "tests"):
+        copy = shutil.copytree if (ROOT / name).is_dir() else shutil.copy
+        copy(ROOT / name, source / name, **({"ignore": shutil.ignore_patterns("__pycache__")}
+                                            if (ROOT / name).is_dir() else {}))
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w",
+                    str(dist), str(source)], check=True, capture_output=True, timeout=300)
+    wheel = next(dist.glob("dnper_edu-*.whl"))
+    venv.create(tmp_path / "venv", with_pip=True)
+    bin_dir = tmp_path / "venv" / ("Scripts" if sys.platform == "win32" else "bin")
+    subprocess.run([bin_dir / "python", "-m", "pip", "install", "-q", "--no-deps", str(wheel)], check=True,
+                   capture_output=True, timeout=300)
+    for command in ("dnper-edu", "dnper-tui"):
+        out = subprocess.run([bin_dir / command, "--help"], capture_output=True, text=True, timeout=60)
+        assert out.returncode == 0 and out.stdout.startswith(f"usage: {command}"), out.stderr
+    with zipfile.ZipFile(wheel) as archive:  # the package data is in the wheel
+        assert {"dnper_tui/app.tcss", "dnper_edu/course/think.md"} <= set(archive.namelist())
+    sdist = subprocess.run([sys.executable, "-c", f"from setuptools import build_meta; "
+                            f"print(build_meta.build_sdist({str(dist)!r}))"], cwd=source, capture_output=True,
+                           text=True, timeout=300, check=True).stdout.split()[-1]
+    with tarfile.open(dist / sdist) as archive:
+        members = archive.getnames()
+    assert not [m for m in members if "/tests/" in m] and any(m.endswith("/dnper_edu/training.py") for m in members)
+
+
+def test_without_sighup_and_fcntl_the_app_starts_and_the_folder_locks(tmp_path, monkeypatch):
+    """What Windows lacks (no SIGHUP, no fcntl): the run folder still locks, and the app still starts."""
+    import asyncio
+    import importlib
+
+    import dnper_edu.runs as runs
+
+    monkeypatch.delattr(signal, "SIGHUP")
+    monkeypatch.setitem(sys.modules, "fcntl", None)  # `import fcntl` fails from here on
+    for name in [m for m in sys.modules if m == "filelock" or m.startswith("filelock.")]:
+        monkeypatch.delitem(sys.modules, name)  # filelock chooses its lock when imported: import it afresh
+    monkeypatch.setattr(runs, "filelock", importlib.import_module("filelock"))
+    folder = RunDir(tmp_path / "run")
+    (tmp_path / "run").mkdir()
+    folder.lock()
+    with pytest.raises(RunFolderError, match="is being trained by process"):
+        RunDir(tmp_path / "run").lock()
+    folder.unlock()
+    RunDir(tmp_path / "run").lock()  # free again
+
+    from dnper_tui.app import DnperTui
+    from dnper_tui.session import ThreadSession
+
+    from .conftest import tiny
+
+    session = ThreadSession(config=tiny(total_steps=2000), run_dir=str(tmp_path / "app"))
+    app = DnperTui(session)
+
+    async def scenario():
+        async with app.run_test(size=(100, 30)) as pilot:
+            for _ in range(400):
+                await pilot.pause(0.05)
+                if app.model.meta is not None:
+                    break
+            assert app.model.meta is not None
+            await pilot.press("q")
+
+    asyncio.run(scenario())
+    assert session.join(timeout=30)
+    assert (tmp_path / "app" / "checkpoint.pt").exists()
 
 
 def test_the_repository_tracks_no_archives():

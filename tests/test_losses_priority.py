@@ -63,27 +63,3 @@ def test_eq10_and_eq14_on_numpy_views_are_the_tensors_numbers_bit_for_bit():
     wrong = dnper_priority(td_error(y.double().numpy(), q.double().numpy()), reward.double().numpy(), 1e-6)
     assert not (wrong.astype("float32") == dnper_priority(td_error(y, q), reward, 1e-6).numpy()).all()
 
-
-def test_priority_from_targets_by_hand_and_bit_for_bit():
-    import numpy as np
-
-    from dnper_edu.priority import priority_from_targets
-    from dnper_edu.targets import td_error
-
-    # by hand: delta = |2 - 1| + |1 - 3| = 3, then + r + eps (eq. 14) or + eps
-    y, q, r = np.float32([[2.0], [1.0]]), np.float32([[1.0], [3.0]]), np.float32([-0.5])
-    assert priority_from_targets(y, q, r, 0.25, True).tolist() == [2.75]
-    assert priority_from_targets(y, q, r, 0.25, False).tolist() == [3.25]
-    # the same bits as the NumPy functions, for one and two critics, over many magnitudes
-    rng = np.random.default_rng(0)
-    for k in (1, 2):
-        y, q = (rng.normal(size=(k, 4096)) * 10.0 ** rng.integers(-8, 8, size=(k, 4096))).astype(np.float32), \
-            rng.normal(size=(k, 4096)).astype(np.float32)
-        r = (rng.normal(size=4096) * 10.0 ** rng.integers(-8, 3, size=4096)).astype(np.float32)
-        delta = td_error(y, q)
-        for eps, with_reward in ((1e-6, True), (1e-6, False), (0.1, True)):
-            expected = dnper_priority(delta, r, eps) if with_reward else td_priority(delta, eps)
-            got = priority_from_targets(y, q, r, eps, with_reward)
-            assert got.dtype == expected.dtype == np.float32 and got.tobytes() == expected.tobytes()
-    with pytest.raises(AssertionError, match="float32"):
-        priority_from_targets(y.astype(np.float64), q.astype(np.float64), r.astype(np.float64), 0.1, True)

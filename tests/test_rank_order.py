@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from dnper_edu.errors import CheckpointError
-from dnper_edu.rank_order import InverseCDF, RankOrder, sorted_order
+from dnper_edu.rank_order import RankOrder, sorted_order
 from dnper_edu.replay import RankBasedReplay, SortedRankReplay
 
 # tied values (0, 1, -1) and negative ones on purpose: eq. 14 priorities can be both
@@ -87,7 +87,6 @@ def fast_buffer(fold_factor):
     def factory(capacity, alpha, seed):
         buffer = RankBasedReplay(capacity, 2, 1, alpha=alpha, seed=seed)
         buffer._order.fold_factor = fold_factor
-        buffer.inverse_cdf_min = 0  # a full buffer draws through InverseCDF, as big ones do
         return buffer
 
     return factory
@@ -110,12 +109,11 @@ class StaleAfterReplay(RankBasedReplay):
     """A wrong fast sampler: it hears about new transitions but not about priorities written back,
     so a new transition stays at the top after its replay."""
 
-    def update_priorities(self, indices, priorities):  # the reference's path, through _store below
-        SortedRankReplay.update_priorities(self, indices, priorities)
+    def update_priorities(self, indices, priorities):
+        from dnper_edu.replay import merge_duplicates
 
-    def _store(self, slots, values):  # where a write-back is stored: the order never hears of it
-        self.priority[slots] = values
-        return float(values.max())
+        slots, values = merge_duplicates(np.asarray(indices), np.asarray(priorities, dtype=np.float64))
+        self.priority[slots] = values  # written, but the order never hears of it
 
 
 def test_a_wrong_fast_sampler_fails_the_equivalence_check():
@@ -132,22 +130,28 @@ def test_a_wrong_fast_sampler_fails_the_equivalence_check():
 def test_rank_order_worked_example_of_the_docstring():
     priority, order = worked_example()
     np.testing.assert_array_equal(order.slots_at(np.arange(4)), [0, 2, 3, 1])
-    old = priority[[3]].copy()
-    priority[3] = 4.0
-    order.changed(np.array([3]), old, 4)
+    order.assign(np.array([3]), np.array([4.0]), 4)
+    assert priority[3] == 4.0
     np.testing.assert_array_equal(order.slots_at(np.arange(4)), [0, 3, 2, 1])  # (5, 1, 3, 4) sorted
     assert order.holes.tolist() == [2] and order.changes.tolist() == [-4 + 3j]  # two lists, not folded
     np.testing.assert_array_equal(order.order(), sorted_order(priority, 4))
 
 
 @settings(max_examples=200, deadline=None)
-@given(n=st.integers(1, 3000), alpha=st.floats(0.0, 3.0), grid=st.sampled_from([4, 64, 2**15]),
-       u=st.lists(st.floats(0.0, 1.0, exclude_max=True), min_size=1, max_size=70))
-def test_inverse_cdf_is_the_binary_search(n, alpha, grid, u):
-    cumulative = np.cumsum(np.arange(1, n + 1, dtype=np.float64) ** -alpha)
-    u = np.sort(np.asarray(u))
-    expected = cumulative.searchsorted(u * cumulative[-1], side="right")
-    np.testing.assert_array_equal(InverseCDF(cumulative, grid=grid).count_at_most(u), expected)
+@given(real=st.lists(st.sampled_from([-2.0, -1.0, 0.0, 1.0, 3.5]), min_size=0, max_size=300),
+       queries=st.lists(st.tuples(st.sampled_from([-3.0, -2.0, -1.0, 0.0, 1.0, 3.5, 9.0]), st.integers(-1, 301)),
+                        min_size=1, max_size=70))
+def test_the_one_binary_search_is_searchsorted(real, queries):
+    """`_count` on complex keys (strict: what comes before) and on real numbers (not strict: what is at most)."""
+    from dnper_edu.rank_order import _count
+
+    keys = np.sort(np.asarray(real) + 1j * np.arange(len(real)))  # distinct keys, many tied real parts
+    for r, i in queries:
+        assert _count(keys, keys.shape[0], complex(r, i), True) == keys.searchsorted(complex(r, i))
+    values = np.sort(np.asarray(real))
+    for r, _ in queries:
+        assert _count(values, values.shape[0], r, False) == values.searchsorted(r, side="right")
+        assert _count(values, values.shape[0], r, True) == values.searchsorted(r, side="left")
 
 
 def test_ties_rank_by_slot_lowest_first():
@@ -175,10 +179,10 @@ def test_a_replayed_transition_ranks_by_its_written_priority():
         add(buffer, i)
     buffer.update_priorities(np.arange(5), np.array([5.0, 4.0, 3.0, 2.0, 1.0]))
     add(buffer, 5)  # new: the maximum priority, rank 1
-    assert buffer.ranks()[5] == 1 and buffer._slots_at(np.array([0]))[0] == 5
+    assert buffer.ranks()[5] == 1 and buffer._order.slots_at(np.array([0]))[0] == 5
     buffer.update_priorities(np.array([5]), np.array([2.5]))  # replayed: its priority is written back
     assert buffer.ranks()[5] == 4  # after 5, 4, 3
-    np.testing.assert_array_equal(buffer._slots_at(np.arange(6)), [0, 1, 2, 5, 3, 4])
+    np.testing.assert_array_equal(buffer._order.slots_at(np.arange(6)), [0, 1, 2, 5, 3, 4])
 
 
 def test_old_checkpoints_of_the_approximate_sampler_are_refused_in_one_line():
@@ -190,23 +194,9 @@ def test_old_checkpoints_of_the_approximate_sampler_are_refused_in_one_line():
         RankBasedReplay(4, 2, 1, seed=0).load_state_dict(state)
 
 
-@settings(max_examples=200, deadline=None)
-@given(real=st.lists(st.sampled_from([-2.0, -1.0, 0.0, 1.0, 3.5]), min_size=0, max_size=300),
-       queries=st.lists(st.tuples(st.sampled_from([-3.0, -2.0, -1.0, 0.0, 1.0, 3.5, 9.0]), st.integers(-1, 301)),
-                        min_size=1, max_size=70))
-def test_the_batched_binary_search_is_searchsorted(real, queries):
-    from dnper_edu.rank_order import _count_before_each
-
-    keys = np.sort(np.asarray(real) + 1j * np.arange(len(real)))  # distinct keys, many tied real parts
-    q = np.array([complex(r, i) for r, i in queries])
-    out = np.empty(q.shape[0], dtype=np.int64)
-    _count_before_each(keys, keys.shape[0], q, out)
-    np.testing.assert_array_equal(out, keys.searchsorted(q))
-
-
-def test_the_compiled_write_back_is_merge_duplicates_to_the_bit():
-    """Two copies of a slot get (v1 + v2) / 2 in float64, as merge_duplicates computes it; three copies
-    or more take merge_duplicates itself. Signed zeros and float32 input included."""
+def test_the_write_back_stores_the_reference_numbers_to_the_bit():
+    """Copies of a slot get the mean that merge_duplicates computes, in both samplers; signed zeros and
+    float32 input included."""
     rng = np.random.default_rng(7)
     for capacity, batch in [(3, 12), (50, 64), (200, 16)]:
         ref, fast = SortedRankReplay(capacity, 2, 1, seed=1), RankBasedReplay(capacity, 2, 1, seed=1)
@@ -232,8 +222,8 @@ def test_a_write_back_keeps_its_values_if_the_caller_changes_the_arrays_afterwar
     a, b = ref.sample(8), fast.sample(8)
     priorities = np.arange(8, dtype=np.float32)
     ref.update_priorities(a.indices, priorities.copy())
-    fast.update_priorities(b.indices, priorities)  # stored with the next draw or read ...
-    priorities[:] = -99.0  # ... after the caller reuses its arrays
+    fast.update_priorities(b.indices, priorities)
+    priorities[:] = -99.0  # the caller reuses its arrays
     b.indices[:] = 0
     np.testing.assert_array_equal(fast.priorities(), ref.priorities())
 
@@ -248,8 +238,8 @@ def test_a_rank_out_of_range_is_an_index_error():
 
 @pytest.mark.parametrize("change", ["shuffle", "out of range", "repeat"])
 def test_a_batch_changed_by_the_caller_is_written_back_safely(change):
-    """Slots changed in place between the draw and the write-back: not the batch the draw recorded, so
-    the checked path stores them (as the reference does) or refuses them, and nothing is corrupted."""
+    """Slots changed in place between the draw and the write-back: stored as the reference stores them, or
+    refused, and nothing is corrupted."""
     ref, fast = SortedRankReplay(30, 2, 1, seed=2), RankBasedReplay(30, 2, 1, seed=2)
     for i in range(30):
         add(ref, i)
@@ -296,7 +286,7 @@ def test_a_batch_drawn_before_a_checkpoint_load_is_not_written_back_unchecked():
     assert batch.indices.max() >= 5  # (seed 0 draws slots the loaded buffer does not hold)
     with pytest.raises(IndexError, match="slots must be stored ones"):
         big.update_priorities(batch.indices, np.full(8, 100.0))
-    assert sorted(big._slots_at(np.arange(5)).tolist()) == [0, 1, 2, 3, 4]
+    assert sorted(big.sorted_slots().tolist()) == [0, 1, 2, 3, 4]
 
 
 def _filled_pair(capacity=8, seed=1):
@@ -306,36 +296,6 @@ def _filled_pair(capacity=8, seed=1):
             add(buffer, i)
         buffer.update_priorities(np.arange(capacity), np.arange(capacity, dtype=np.float64))
     return ref, fast
-
-
-def test_a_draw_that_raises_leaves_no_record_for_a_write_back_to_trust():
-    """A rank out of range stops a draw part-way; the write-back of the batch before it, changed by the
-    caller so that one slot repeats apart, must not pass as a recorded draw (it would corrupt memory)."""
-    ref, fast = _filled_pair()
-    batches = [buffer.sample(3) for buffer in (ref, fast)]
-    for buffer, batch in zip((ref, fast), batches, strict=True):
-        with pytest.raises(IndexError):
-            buffer._slots_at(np.array([batch.ranks[2] - 1, 10**6]))
-        batch.indices[0] = batch.indices[2]
-        buffer.update_priorities(batch.indices, np.array([100.0, 50.0, 200.0]))
-    assert_same_state(fast, ref, 8)
-
-
-def test_a_new_transition_must_be_a_stored_slot_and_changed_refuses_while_something_waits():
-    priority, order = worked_example()
-    for slot in (4, -1, 1000):
-        with pytest.raises(ValueError, match="not a stored slot"):
-            order.defer_one(slot, 9.0, 4)
-    order.defer_one(2, 9.0, 4)
-    priority[1] = 7.0
-    with pytest.raises(RuntimeError, match="call flush"):
-        order.changed(np.array([1]), np.array([1.0]), 4)
-    priority[1] = 1.0
-    order.flush()
-    np.testing.assert_array_equal(order.order(), sorted_order(priority, 4))
-    assert priority[2] == 9.0
-    with pytest.raises(ValueError, match="one priority per slot"):
-        order.defer_write_back(np.array([0, 1]), np.array([1.0]))
 
 
 def test_a_masked_array_write_back_is_stored_as_the_reference_stores_it():

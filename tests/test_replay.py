@@ -26,11 +26,12 @@ def test_rank_probabilities_eq12_by_hand():
     np.testing.assert_allclose(rank_probabilities(4, 0.0), [0.25] * 4)  # alpha 0: uniform
     p = rank_probabilities(1000, 0.7)
     assert p.sum() == pytest.approx(1.0) and np.all(np.diff(p) < 0)
-    # the sampler's form: P of a few ranks, with the normaliser it already knows
+    # the sampler's form: P of a few ranks, from the tables it keeps for its capacity (here 5000)
     ranks = np.array([1, 7, 1000])
-    np.testing.assert_allclose(rank_probabilities(1000, 0.7, ranks), p[ranks - 1])
-    norm = (np.arange(1, 1001) ** -0.7).sum()
-    np.testing.assert_allclose(rank_probabilities(1000, 0.7, ranks, normaliser=norm), p[ranks - 1])
+    assert (rank_probabilities(1000, 0.7, ranks) == p[ranks - 1]).all()
+    from dnper_edu.replay import rank_tables
+
+    assert (rank_probabilities(1000, 0.7, ranks, rank_tables(5000, 0.7)) == p[ranks - 1]).all()
 
 
 def test_importance_weights_eq13_by_hand():
@@ -249,10 +250,10 @@ def test_an_empty_write_back_changes_nothing():
 
 
 @pytest.mark.parametrize("capacity, alpha", [(10_000, 0.7), (777, 0.33), (64, 1.0)])
-def test_the_compiled_draw_reads_eq12_as_computed_per_batch(capacity, alpha):
-    """The compiled draw reads P of eq. 12 from a table of k^-alpha built once: the same numbers as
-    computing them per batch, in a buffer filling up and in a full one."""
-    from dnper_edu.replay import RankBasedReplay, rank_probabilities, rank_weights
+def test_the_compiled_draw_reads_eq12_as_rank_probabilities_computes_it(capacity, alpha):
+    """The compiled draw divides the same table entries as `rank_probabilities`: the same numbers, in a
+    buffer filling up and in a full one, and a new alpha is a new table."""
+    from dnper_edu.replay import RankBasedReplay, rank_probabilities
 
     buffer = RankBasedReplay(capacity, 1, 1, alpha=alpha, seed=0)
     rng = np.random.default_rng(1)
@@ -261,12 +262,9 @@ def test_the_compiled_draw_reads_eq12_as_computed_per_batch(capacity, alpha):
         if i % 7 == 0 or i >= capacity:
             n = len(buffer)
             batch = buffer.sample(32)
-            normaliser = np.cumsum(rank_weights(capacity, alpha))[n - 1]
-            assert (batch.probabilities == rank_probabilities(n, alpha, batch.ranks, normaliser=normaliser)).all()
+            assert (batch.probabilities == rank_probabilities(n, alpha, batch.ranks)).all()
             buffer.update_priorities(batch.indices, rng.normal(size=32))
-    ranks = rng.integers(1, capacity + 1, size=500)
-    assert (buffer._d_alpha[ranks - 1] == np.asarray(ranks, dtype=np.float64) ** -alpha).all()
-    buffer.set_alpha(alpha / 2)  # a new alpha is a new table
+    buffer.set_alpha(alpha / 2)
     batch = buffer.sample(32)
-    assert np.allclose(batch.probabilities, rank_probabilities(capacity, alpha / 2, batch.ranks))
+    assert (batch.probabilities == rank_probabilities(capacity, alpha / 2, batch.ranks)).all()
     assert not np.allclose(batch.probabilities, rank_probabilities(capacity, alpha, batch.ranks))

@@ -47,7 +47,7 @@ def test_invariants(capacity, alpha, fold_factor, ops):
         if len(buffer):
             # every stored slot is sampleable: ranks 1..S map onto all stored slots, after overwrites too
             # (read first: the reads below fold the two lists into one, this one reads both as they are)
-            every_rank = buffer._slots_at(np.arange(len(buffer)))
+            every_rank = buffer._order.slots_at(np.arange(len(buffer)))
             assert sorted(every_rank.tolist()) == list(range(len(buffer)))
         if len(buffer) and op[0] != "add":  # (the full order, folded, after a draw or a write-back)
             p = buffer.probabilities()

@@ -68,11 +68,18 @@ def test_signal_stops_saves_and_says_how_to_resume(tmp_path, sig, status):
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == status
-    assert "resume with: dnper-edu train --resume" in err and "Traceback" not in err
+    assert "Traceback" not in err
     state = load_checkpoint(run / "checkpoint.pt")
     assert 0 < state["counters"]["step"] < 50000
     rows = read_csv(run / "episodes.csv")
     assert len(rows["step"]) == state["log_rows"]["episodes"]  # logs flushed up to the checkpoint
+    # the printed command runs as printed, in a new shell here (a path where PATH would not find it)
+    command = next(line for line in err.splitlines() if line.startswith("resume with: ")).removeprefix("resume with: ")
+    assert command.endswith(f"train --resume {run}")
+    more = str(max(state["counters"]["step"], state["config"]["learning_starts"]) + 20)
+    resumed = subprocess.run(f"{command} --total-steps {more} --quiet", shell=True, capture_output=True, text=True,
+                             timeout=300)
+    assert resumed.returncode == 0, resumed.stderr
 
 
 def test_resuming_a_finished_run_adds_nothing(tmp_path):
