@@ -10,7 +10,7 @@ import shutil
 import sys
 from pathlib import Path
 
-KEEP = ("config.json", "summary.json", "episodes.csv", "eval.csv")
+KEEP = ("config.json", "summary.json", "episodes.csv", "eval.csv", "platform.json", "sb3.json")
 
 
 def main(grid: str, dest: str) -> None:

@@ -59,17 +59,21 @@ def test_final_returns_figure_with_a_far_run(tmp_path, monkeypatch) -> None:
     assert low == pytest.approx(-271.1 - 0.12 * 539.3) and high == pytest.approx(268.2 + 0.12 * 539.3)
 
 
-def test_a_missing_dnper_run_is_named_instead_of_a_seed_count() -> None:
-    from dnper_edu.study.report import verdict_table
+def test_a_run_that_never_got_there_counts_at_its_budget() -> None:
+    from dnper_edu.study.report import comparison_table
 
     def runs(steps, finals):
-        return [{"threshold_step": s, "steps": 20_000, "convergence_episode": 30, "episodes": 100,
-                 "final_return": f} for s, f in zip(steps, finals, strict=True)]
+        return [{"seed": seed, "threshold_step": s, "total_steps": 20_000, "steps": 20_000,
+                 "convergence_episode": 30, "episodes": 100, "final_return": f, "mean_eval_return": f,
+                 "terminated_share": 0.0} for seed, (s, f) in enumerate(zip(steps, finals, strict=True))]
 
-    # DNPER-DDPG misses the threshold on one seed of five; PPO on all: "holds" is ruled out at any
-    # number of seeds, so the table says why instead of printing a power estimate
+    # DNPER-DDPG misses the threshold on seed 2; PPO on every seed: both count at the budget, 20 000 steps
     variants = {"dnper": runs([4000, 5000, None, 4000, 6000], [-150.0, -140.0, -210.0, -145.0, -152.0]),
                 "ppo": runs([None] * 5, [-1200.0, -1100.0, -1300.0, -1150.0, -1250.0])}
-    text, rows = verdict_table("Pendulum-v1", variants)
-    assert "| ppo | cannot tell (1 DNPER-DDPG run without a value) |" in text
-    assert rows[0]["threshold_step_seeds_needed"] is None and rows[0]["final_return"] == "holds"
+    text, rows = comparison_table("Pendulum-v1", variants, ["ppo"], "t")
+    first = rows[0]["threshold_step"]
+    assert first["seeds"] == [0, 1, 2, 3, 4]
+    assert first["differences"] == pytest.approx([np.log(5), np.log(4), 0.0, np.log(5), np.log(20 / 6)])
+    final = rows[0]["final_return"]
+    assert final["differences"] == pytest.approx([1050.0, 960.0, 1090.0, 1005.0, 1098.0])
+    assert final["verdict"] == "holds" and "| ppo | " in text

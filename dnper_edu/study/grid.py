@@ -2,7 +2,8 @@ r"""``dnper-edu compare``: a grid of algorithms x environments x seeds, each cel
 
 ```text
 GRID_DIR/
-  grid.json                          the command's settings (budgets, algorithms, seeds)
+  grid.json                          the commands' settings (budgets, algorithms, seeds) and, under
+                                     "cells", the platform each finished cell was trained on
   ENV/VARIANT/seedS/                 an ordinary run folder (config.json, *.csv, checkpoint.pt)
   ENV/VARIANT/seedS/summary.json     written when the cell is finished: its metrics
 ```
@@ -32,7 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from ..config import Config
-from ..errors import ConfigError, DnperError
+from ..errors import ConfigError, DnperError, require_extra
 
 #: name -> (algo, setting overrides)
 VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
@@ -128,7 +129,7 @@ def plan(
 
 def run_cell(cell: Cell) -> dict[str, Any]:
     """Finish one cell (skip, resume or start it) and return its metrics; safe to call twice."""
-    from ..runs import read_run
+    from ..runs import read_run, run_platform
     from ..training import Trainer
     from .metrics import run_metrics
 
@@ -149,6 +150,7 @@ def run_cell(cell: Cell) -> dict[str, Any]:
         Trainer(config, folder).run()
     metrics = {"cell": asdict(cell) | {"config": None}, **run_metrics(read_run(folder))}
     metrics["variant"] = cell.variant
+    metrics["platform"] = run_platform(folder)
     tmp = summary.with_suffix(".tmp")
     tmp.write_text(json.dumps(metrics, indent=2) + "\n")
     os.replace(tmp, summary)
@@ -193,6 +195,7 @@ def run_grid(
                         failed.append(f"{cell.label}: {err}")
                         continue
                     done += 1
+                    record_platform(cell, result)
                     notify(done, total, [c.label for c in running.values()], result)
     else:
         raise ConfigError(f"--backend must be local or ray, got {backend!r}")
@@ -203,10 +206,9 @@ def run_grid(
 
 def _run_ray(todo: Sequence[Cell], done: int, total: int, address: str | None, workers: int,
              notify: Callable, failed: list[str]) -> None:
-    try:
-        import ray
-    except ImportError:
-        raise ConfigError('--backend ray needs Ray: pip install "dnper-edu[ray]"') from None
+    require_extra("ray")
+    import ray
+
     started_here = not ray.is_initialized()
     if started_here and address is None:  # a Ray instance of our own, on this machine, loopback only
         ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False, _node_ip_address="127.0.0.1")
@@ -226,6 +228,7 @@ def _run_ray(todo: Sequence[Cell], done: int, total: int, address: str | None, w
                     failed.append(f"{cell.label}: {getattr(err, 'cause', err)}")
                     continue
                 done += 1
+                record_platform(cell, result)
                 notify(done, total, [c.label for c in refs.values()], result)
     finally:
         if started_here:
@@ -238,4 +241,19 @@ def write_grid_file(grid_dir: str | Path, settings: dict[str, Any]) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     history = json.loads(path.read_text()).get("commands", []) if path.exists() else []
     history.append({**settings, "started": time.strftime("%F %T")})
-    path.write_text(json.dumps({"commands": history}, indent=2) + "\n")
+    cells = json.loads(path.read_text()).get("cells", {}) if path.exists() else {}
+    _write_json(path, {"commands": history, "cells": cells})
+
+
+def record_platform(cell: Cell, result: dict[str, Any]) -> None:
+    """Note in grid.json the platform a finished cell was trained on (``None``: several, or not recorded)."""
+    path = Path(cell.path).parents[2] / "grid.json"
+    data = json.loads(path.read_text()) if path.exists() else {"commands": []}
+    data.setdefault("cells", {})[f"{cell.env_id}/{cell.variant}/seed{cell.seed}"] = result.get("platform")
+    _write_json(path, data)
+
+
+def _write_json(path: Path, data: dict[str, Any]) -> None:
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(data, indent=2) + "\n")
+    os.replace(tmp, path)

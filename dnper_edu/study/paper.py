@@ -51,7 +51,7 @@ PAPER: dict[str, dict[str, dict[str, tuple[list[float], list[float], float]]]] =
             "ddpg": ([-250, -260, -250, -240, -260], [30, 50, 40, 40, 30], 290),
             "per-ddpg": ([-50, -80, -70, -90, -60], [50, 60, 50, 40, 55], 121),
             "td3": ([-250, -200, -260, -200, -230], [100, 80, 110, 100, 110], 328),
-            "ppo": ([-200, -240, -220, -240, -250], [60, 40, 80, 50, 60], 288),
+            "ppo": ([-200, -240, -220, -240, -250], [60, 40, 80, 50, 60], 61),  # printed; its runs give 288
         },
     },
 }
@@ -62,6 +62,18 @@ ERRATA = {
         "Table VI prints DDPG's average convergence time as 1192 episodes and the decrease rate as 74.2%; "
         "its five runs (1000, 1020, 960, 980, 1060) average 1004, which gives a decrease rate of 69.3%."
     ),
+    ("LunarLanderContinuous-v3", "reward", "ppo"): (
+        "Table IX prints a value added of 61 against PPO; its own averages (-230 for PPO, 58 for DNPER-DDPG) "
+        "give 288."
+    ),
+}
+
+#: the paper's training lengths beside ours (Section IV.C; Tables V and VI imply at least their largest
+#: convergence episode)
+PAPER_BUDGETS = {
+    "Pendulum-v1": "5 000 episodes of 200 steps (1 000 000 steps)",
+    "MountainCarContinuous-v0": "at least 2 250 episodes (Table V's longest convergence time)",
+    "LunarLanderContinuous-v3": "at least 2 100 episodes (Table VI's longest convergence time)",
 }
 
 TABLE_NUMBERS = {

@@ -1,19 +1,22 @@
-r"""``dnper-edu report GRID_DIR``: the paper's Tables IV to IX, ours beside theirs, and Figure 6.
+r"""``dnper-edu report GRID_DIR``: the paper's Tables IV to IX, ours beside theirs, the paired comparisons
+and their verdicts, and Figure 6.
 
-Writes ``GRID_DIR/report/`` with ``report.md`` (the tables), ``results.json`` (every number),
-and ``figure6_ENV.png`` (mean training curves over seeds with 95% bands, one per environment).
+Writes ``GRID_DIR/report/`` with ``report.md``, ``tables_ENV.md`` (one environment's tables, for the docs to
+include), ``summary.md`` (the verdicts in a few lines), ``results.json`` (every number), and the figures
+(``figure6_ENV.png``: mean training curves over seeds with 95% bands; ``final_returns_ENV.png``).
 
-Shapes follow the paper: for every baseline, a row of its per-seed values and their average, a
-row of DNPER-DDPG's, and the paper's "decrease rate" (convergence) or "value added" (reward).
-Unlike the paper, every comparison uses the same DNPER-DDPG runs, and "convergence time" is
-defined precisely (`dnper_edu.metrics.convergence_episode`). Statistics across seeds are
-in `dnper_edu.metrics.summarize`.
+Every algorithm at one seed shares that seed's initial-weight stream and evaluation start states, so the
+comparisons are paired by seed (`dnper_edu.study.metrics.paired_verdict`): *holds* when the 95% t-interval
+of the per-seed differences lies above 0, *does not hold* when it lies below the paper's claimed effect
+(the data exclude the claim), *cannot tell* otherwise, with an estimate of the seeds needed. The per-run
+numbers are computed afresh from each finished cell's logs (`dnper_edu.study.metrics.run_metrics`).
 """
 
 from __future__ import annotations
 
 import json
 import math
+import re
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
@@ -22,9 +25,27 @@ import numpy as np
 
 from ..envs import SOLVED_THRESHOLDS
 from ..errors import CheckpointError
-from ..runs import read_run
-from .metrics import CANNOT_TELL, CONVERGENCE_TOLERANCE, CONVERGENCE_WINDOW, seeds_needed, summarize, verdict
-from .paper import ERRATA, PAPER, TABLE_NUMBERS, decrease_rate, value_added
+from ..provenance import describe, differences
+from ..runs import read_platforms, read_run
+from .metrics import (
+    CANNOT_TELL,
+    CONVERGENCE_TOLERANCE,
+    CONVERGENCE_WINDOW,
+    DOES_NOT_HOLD,
+    HOLDS,
+    convergence_episode,
+    overlap_rates,
+    overlap_verdict,
+    paired_differences,
+    paired_seeds_needed,
+    paired_verdict,
+    probability_of_improvement,
+    run_metrics,
+    summarize,
+    t_interval,
+    verdict_rates,
+)
+from .paper import ERRATA, PAPER, PAPER_BUDGETS, TABLE_NUMBERS, decrease_rate, value_added
 
 BASELINES = ["ddpg", "per-ddpg", "td3", "ppo"]
 ABLATIONS = ["dnper", "dnper-no-reward", "dnper-actor-q1", "dnper-uniform"]
@@ -32,12 +53,15 @@ ENV_ORDER = ["Pendulum-v1", "MountainCarContinuous-v0", "LunarLanderContinuous-v
 
 
 def collect(grid_dir: str | Path) -> dict[str, dict[str, list[dict[str, Any]]]]:
-    """env -> variant -> per-seed summaries (finished cells only), sorted by seed."""
+    """env -> variant -> per-seed metrics of the finished cells (a ``summary.json`` marks one), sorted by seed,
+    computed afresh from each cell's logs."""
     grid = Path(grid_dir)
     found: dict[str, dict[str, list[dict[str, Any]]]] = defaultdict(lambda: defaultdict(list))
     for summary in sorted(grid.glob("*/*/seed*/summary.json")):
-        data = json.loads(summary.read_text())
-        data["path"] = str(summary.parent)
+        stored = json.loads(summary.read_text())
+        run = read_run(summary.parent)
+        data = {**run_metrics(run), "variant": stored["variant"], "path": str(summary.parent),
+                "returns": run.episodes.get("return", np.zeros(0)).tolist()}
         found[data["env_id"]][data["variant"]].append(data)
     if not found:
         raise CheckpointError(f"{grid} holds no finished cells (no */*/seed*/summary.json)")
@@ -56,11 +80,13 @@ def number(x: Any, digits: int = 0) -> str:
 
 
 def _ci(summary: dict[str, Any], digits: int = 0) -> str:
-    """``mean [low, high]`` on one line (the docs keep ``.ci`` from wrapping); ``-`` if none."""
+    """``mean [low, high]`` on one line (the docs keep ``.ci`` from wrapping); ``-`` if none; with fewer than 3
+    values the bracket is their range, marked ‡."""
     if summary["mean"] is None or math.isnan(summary["mean"]):
         return "-"
+    mark = "‡" if summary.get("range_only") and summary["n"] > 1 else ""
     return (f'<span class="ci">{number(summary["mean"], digits)} [{number(summary["ci_low"], digits)}, '
-            f'{number(summary["ci_high"], digits)}]</span>')
+            f'{number(summary["ci_high"], digits)}]{mark}</span>')
 
 
 def _avg(values: list[Any]) -> float | None:
@@ -69,12 +95,11 @@ def _avg(values: list[Any]) -> float | None:
 
 
 def _per_seed(runs: list[dict], key: str, digits: int = 0) -> str:
-    """Per-seed values; a convergence time of a run that never reached the threshold is marked †."""
+    """Per-seed values, ``n.r.`` where a run has none."""
     def one(r: dict) -> str:
         if r[key] is None:
             return "n.r."
-        mark = "†" if key == "convergence_episode" and r.get("threshold_step") is None else ""
-        return number(r[key], digits) + mark
+        return number(r[key], digits)
 
     return " / ".join(one(r) for r in runs)
 
@@ -121,20 +146,19 @@ def paper_table(env_id: str, kind: str, variants: dict[str, list[dict]]) -> tupl
     lines.append("")
     if paper_dnper:
         lines.append("The paper ran DNPER-DDPG separately for each comparison: its row gives those averages "
-                     "in the order of the rows below it; we use the same five runs for every comparison.")
+                     f"in the order of the rows below it; we use the same {len(dnper)} runs for every comparison.")
     lines += [*errata, ""]
-    lines.append("n.r.: never converged by the definition above within the budget; the means cover the runs "
-                 "that converged (the verdicts count a run that never converged at its budget). †: the curve "
-                 "became stable without its evaluation ever reaching the solved threshold (a stable failure, "
-                 "such as PPO before it learns, or a car that pushes without arriving); such times count in the "
-                 "means, as the paper's definition would count them, so read those comparisons with care." if kind ==
-                 "convergence" else "Final deterministic evaluation, 10 episodes without exploration noise.")
+    lines.append("n.r.: never converged to a solved run by the definition above within the budget (a curve that "
+                 "settles below the solved threshold, a stable failure, does not count); the means cover the runs "
+                 "that converged. This count moves with its window and tolerance (see the sensitivity table), so "
+                 "the verdicts judge the mean evaluation return and the first step at the threshold instead."
+                 if kind == "convergence" else "Final deterministic evaluation, 10 episodes without exploration noise.")
     return "\n".join(lines) + "\n", rows
 
 
 def stats_table(env_id: str, variants: dict[str, list[dict]], order: list[str]) -> tuple[str, dict]:
-    header = ["algorithm", "seeds", "final return [95% CI]", "IQM", "solved", "first step at threshold [95% CI]",
-              "convergence episode [95% CI]"]
+    header = ["algorithm", "seeds", "final return [95% CI]", "IQM", "mean eval return [95% CI]", "solved",
+              "first step at threshold [95% CI]", "episodes ended before the time limit"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     out = {}
     for variant in order:
@@ -142,59 +166,211 @@ def stats_table(env_id: str, variants: dict[str, list[dict]], order: list[str]) 
         if not runs:
             continue
         final = summarize([r["final_return"] for r in runs])
+        auc = summarize([r["mean_eval_return"] for r in runs])
         thr = summarize([r["threshold_step"] for r in runs])
-        conv = summarize([r["convergence_episode"] for r in runs])
-        out[variant] = {"final_return": final, "threshold_step": thr, "convergence_episode": conv}
-        lines.append(f"| {variant} | {len(runs)} | {_ci(final, 1)} | {number(final['iqm'], 1)} "
-                     f"| {thr['n']}/{len(runs)} | {_ci(thr)} | {_ci(conv)} |")
+        ended = float(np.mean([r["terminated_share"] for r in runs]))
+        out[variant] = {"final_return": final, "mean_eval_return": auc, "threshold_step": thr,
+                        "terminated_share": ended}
+        lines.append(f"| {variant} | {len(runs)} | {_ci(final, 1)} | {number(final['iqm'], 1)} | {_ci(auc, 1)} "
+                     f"| {thr['n']}/{len(runs)} | {_ci(thr)} | {number(100 * ended, 1)}% |")
+    lines.append("")
+    lines.append("Intervals: the mean's 95% t-interval over seeds; ‡ marks a range of fewer than 3 values, not an "
+                 "interval. Mean eval return: the mean of a run's evaluations over the whole run. Episodes ended "
+                 "before the time limit: on MountainCar the car reached the goal, on LunarLander it landed or "
+                 "crashed; Pendulum's never end early.")
     return "\n".join(lines) + "\n", out
 
 
-CLAIMS = [  # (column, per-run value, budget of a run that never got there, higher is better)
-    ("first to the threshold (steps)", "threshold_step", "steps", False),
-    ("stable convergence (episodes)", "convergence_episode", "episodes", False),
+#: (label, per-run key, claim kind, budget key of a run that never got there, higher is better)
+MEASURES = [
+    ("final return", "final_return", "reward", None, True),
+    ("mean eval return", "mean_eval_return", None, None, True),
+    ("first step at threshold", "threshold_step", "convergence", "total_steps", False),
+]
+
+
+def claimed_effect(env_id: str, base: str, kind: str | None) -> float | None:
+    r"""The paper's claimed improvement over ``base`` in the units of the paired differences: its value added
+    for the final return; for the time to the threshold, its decrease rate as a log ratio,
+    $\log(T_{base}/T_{dnper}) = -\log(1 - \text{rate})$; ``None`` where the paper makes no claim."""
+    paper = PAPER.get(env_id, {}).get(kind or "", {}).get(base)
+    if paper is None:
+        return None
+    if kind == "reward":
+        return float(paper[2])
+    return -math.log(1 - paper[2] / 100)
+
+
+def scores(runs: list[dict], key: str, budget: str | None, higher: bool) -> dict[int, float]:
+    r"""Each run's value on a larger-is-better scale: the value itself, or for a time to the threshold minus
+    its log, $-\log T$ (a run that never got there counted at its budget)."""
+    out = {}
+    for r in runs:
+        v = r[key]
+        if v is None and budget is not None:
+            v = r[budget]
+        if v is None or (isinstance(v, float) and math.isnan(v)):
+            continue
+        out[r["seed"]] = float(v) if higher else -math.log(max(float(v), 1.0))
+    return out
+
+
+def improvements(ours: list[dict], theirs: list[dict], key: str, budget: str | None, higher: bool
+                 ) -> tuple[list[int], np.ndarray]:
+    r"""Per-seed improvements of ours over theirs (larger is better): differences of returns, or for a time to
+    the threshold the log ratio $\log(T_{theirs}/T_{ours})$."""
+    return paired_differences(scores(ours, key, budget, higher), scores(theirs, key, budget, higher))
+
+
+def comparison(env_id: str, ours: list[dict], base: str, theirs: list[dict]) -> dict[str, Any]:
+    """DNPER-DDPG (``ours``) against one variant: each measure's paired differences and verdict."""
+    row: dict[str, Any] = {"baseline": base}
+    for _label, key, kind, budget, higher in MEASURES:
+        seeds, d = improvements(ours, theirs, key, budget, higher)
+        claim = claimed_effect(env_id, base, kind)
+        mean, low, high = t_interval(d)
+        verdict = paired_verdict(d, claim)
+        row[key] = {
+            "seeds": seeds, "differences": d.tolist(), "mean": mean, "ci_low": low, "ci_high": high,
+            "claimed": claim, "verdict": verdict,
+            "smaller_than_claimed": verdict == HOLDS and claim is not None and high < claim,
+            "seeds_needed": paired_seeds_needed(d, claim) if verdict == CANNOT_TELL else None,
+            "probability_of_improvement": probability_of_improvement(
+                list(scores(ours, key, budget, higher).values()), list(scores(theirs, key, budget, higher).values())),
+        }
+    return row
+
+
+def _comparison_cell(c: dict[str, Any], log: bool, digits: int) -> str:
+    if not c["seeds"]:
+        return "-"
+    if log:  # show the ratio T_theirs / T_ours
+        shown = (f"x{math.exp(c['mean']):.2f} [{math.exp(c['ci_low']):.2f}, {math.exp(c['ci_high']):.2f}]"
+                 if not math.isnan(c["ci_low"]) else f"x{math.exp(c['mean']):.2f}")
+    else:
+        shown = (f"{c['mean']:+.{digits}f} [{c['ci_low']:+.{digits}f}, {c['ci_high']:+.{digits}f}]"
+                 if not math.isnan(c["ci_low"]) else f"{c['mean']:+.{digits}f}")
+    verdict = f"**{c['verdict']}**"
+    if c["smaller_than_claimed"]:
+        verdict += ", smaller than claimed"
+    if c["verdict"] == CANNOT_TELL:
+        n = c["seeds_needed"]
+        verdict += f" (~{n} seeds)" if n else " (> 1000 seeds, or no difference)"
+    claim = ""
+    if c["claimed"] is not None:
+        claim = f"x{math.exp(c['claimed']):.2f}" if log else f"{c['claimed']:+.{digits}f}"
+        claim = f"; paper {claim}"
+    p = "" if c["probability_of_improvement"] is None else f"; P(X>Y) {c['probability_of_improvement']:.2f}"
+    return f'<span class="ci">{shown}</span>{claim}{p}: {verdict}'
+
+
+def comparison_table(env_id: str, variants: dict[str, list[dict]], against: list[str], title: str
+                     ) -> tuple[str, list[dict]]:
+    """DNPER-DDPG against each of ``against``, paired by seed, every measure with its verdict."""
+    dnper = variants.get("dnper", [])
+    header = ["DNPER-DDPG against", *[m[0] for m in MEASURES]]
+    lines = [f"**{title}**", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    rows = []
+    for base in against:
+        if base not in variants or not dnper or base == "dnper":
+            continue
+        row = comparison(env_id, dnper, base, variants[base])
+        rows.append(row)
+        cells = [_comparison_cell(row[key], not higher, 1) for _, key, _, _, higher in MEASURES]
+        lines.append(f"| {base} | " + " | ".join(cells) + " |")
+    lines += ["", "Each cell: DNPER-DDPG's mean improvement over the seeds both have, with its 95% t-interval "
+              "(for the first step at the threshold the ratio of their times, x1.25 meaning DNPER-DDPG 25% "
+              "faster; a run that never got there counts at its budget), the paper's claimed improvement, "
+              "rliable's probability that a run of DNPER-DDPG beats one of the other, and the verdict.", ""]
+    return "\n".join(lines) + "\n", rows
+
+
+def sensitivity_table(env_id: str, variants: dict[str, list[dict]]) -> str:
+    """How the verdicts on the stable-convergence episode (the paper's "convergence time", defined by a window
+    and a tolerance) move with those two constants."""
+    dnper = variants.get("dnper", [])
+    settings = [(w, t) for w in (5, 10, 20) for t in (0.05, 0.10, 0.20)]
+    header = ["DNPER-DDPG against", *[f"window {w}, tol. {t:g}" for w, t in settings]]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    threshold = SOLVED_THRESHOLDS.get(env_id)
+
+    def episodes(runs: list[dict], w: int, t: float) -> list[dict]:
+        out = []
+        for r in runs:
+            solved = threshold is None or (r["final_return"] == r["final_return"] and r["final_return"] >= threshold)
+            out.append({**r, "conv": convergence_episode(r["returns"], w, t, solved)})
+        return out
+
+    for base in BASELINES:
+        if base not in variants or not dnper:
+            continue
+        cells = []
+        for w, t in settings:
+            _, d = improvements(episodes(dnper, w, t), episodes(variants[base], w, t), "conv", "episodes", False)
+            claim = claimed_effect(env_id, base, "convergence")
+            cells.append(paired_verdict(d, claim))
+        lines.append(f"| {base} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def rule_rates_table() -> str:
+    """The paired rule's verdicts for 5 and 10 seeds when the true improvement is 0, the claimed one, or half
+    of it (normal differences, the claim at 1 and at 2 standard deviations of the differences)."""
+    header = ["seeds", "claim (in SDs of the differences)", "true improvement", "holds", "does not hold",
+              "cannot tell"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for n in (5, 10):
+        for claim in (1.0, 2.0):
+            for effect, name in ((0.0, "none"), (claim / 2, "half the claim"), (claim, "the claim")):
+                r = verdict_rates(n, effect, claim, trials=20_000)
+                lines.append(f"| {n} | {claim:g} | {name} | {100 * r[HOLDS]:.1f}% | {100 * r[DOES_NOT_HOLD]:.1f}% "
+                             f"| {100 * r[CANNOT_TELL]:.1f}% |")
+    return "\n".join(lines) + "\n"
+
+
+OLD_CLAIMS = [  # the claims the old rule judged: (label, per-run key, budget key, higher is better)
+    ("first to the threshold", "threshold_step", "steps", False),
+    ("stable convergence", "convergence_episode", "episodes", False),
     ("final return", "final_return", None, True),
 ]
 
 
-def verdict_table(env_id: str, variants: dict[str, list[dict]]) -> tuple[str, list[dict]]:
-    """The paper's claims against each baseline, judged by `dnper_edu.metrics.verdict`."""
-    dnper = variants.get("dnper", [])
-    header = ["DNPER-DDPG against", *[c[0] for c in CLAIMS]]
-    lines = [f"**Verdicts, {env_id}: is DNPER-DDPG better?**", "", "| " + " | ".join(header) + " |",
-             "|" + "---|" * len(header)]
-    rows = []
-    for base in BASELINES:
-        if base not in variants or not dnper:
-            continue
-        row: dict[str, Any] = {"baseline": base}
-        cells = []
-        for _column, key, budget, higher in CLAIMS:
-            ours, theirs = [r[key] for r in dnper], [r[key] for r in variants[base]]
-            censor = None if budget is None else [r[budget] for r in dnper + variants[base]]
-            row[key] = verdict(ours, theirs, higher, censor)
-            text = row[key]
-            if row[key] == CANNOT_TELL:
-                missing = sum(v is None for v in ours)
-                # a DNPER-DDPG run without a value rules out "holds" at any number of seeds
-                n = None if missing else seeds_needed(ours, theirs, higher, censor)
-                row[f"{key}_seeds_needed"] = n
-                if missing:
-                    text += f" ({missing} DNPER-DDPG run{'s' if missing > 1 else ''} without a value)"
-                else:
-                    text += f" (~{n} seeds)" if n is not None else " (> 100 seeds, or no difference)"
-            cells.append(text)
-        rows.append(row)
-        lines.append(f"| {base} | " + " | ".join(cells) + " |")
-    lines += ["", "Rule: *holds* when every DNPER-DDPG run has a value and its 95% interval of the mean lies "
-              "strictly on the better side of the baseline's; *does not hold* when the baseline's mean is at "
-              "least as good and it misses no more runs; *cannot tell* otherwise. A run that never reached the "
-              "threshold (or never became stable) counts at its budget, a lower bound on its time. After "
-              "*cannot tell*: either how many DNPER-DDPG runs have no value (never reached the threshold, or "
-              "never became stable), which rules out *holds* at any number of seeds, or how many seeds per "
-              "algorithm would separate the two at the measured difference and spread, a bootstrap power "
-              "estimate (80%; `dnper_edu.study.metrics.seeds_needed`).", ""]
-    return "\n".join(lines) + "\n", rows
+def rule_change_table(found: dict[str, dict[str, list[dict]]]) -> str:
+    """The old, unpaired rule's verdicts beside the paired rule's, for the claims it judged (the stable
+    convergence by the paired rule too, at the default window and tolerance)."""
+    header = ["environment", "DNPER-DDPG against", *[f"{c[0]}: old rule -> paired" for c in OLD_CLAIMS]]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for env_id in [e for e in ENV_ORDER if e in found]:
+        variants = found[env_id]
+        dnper = variants.get("dnper", [])
+        for base in BASELINES:
+            if base not in variants or not dnper:
+                continue
+            cells = []
+            for _, key, budget, higher in OLD_CLAIMS:
+                ours, theirs = [r[key] for r in dnper], [r[key] for r in variants[base]]
+                censor = None if budget is None else [r[budget] for r in dnper + variants[base]]
+                old = overlap_verdict(ours, theirs, higher, censor)
+                kind = "reward" if key == "final_return" else "convergence"
+                _, d = improvements(dnper, variants[base], key, budget, higher)
+                new = paired_verdict(d, claimed_effect(env_id, base, kind))
+                cells.append(old if old == new else f"{old} -> **{new}**")
+            lines.append(f"| {env_id} | {base} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def summary_lines(env_id: str, rows: list[dict]) -> list[str]:
+    """One line per measure: against which baselines the claim holds, does not hold, or cannot be told."""
+    out = []
+    for label, key, _, _, _ in MEASURES:
+        by: dict[str, list[str]] = defaultdict(list)
+        for row in rows:
+            verdict = row[key]["verdict"]
+            by[verdict + (" (smaller than the paper's)" if row[key]["smaller_than_claimed"] else "")].append(
+                row["baseline"])
+        parts = [f"*{v}* against {', '.join(bases)}" for v, bases in by.items()]
+        out.append(f"- {env_id}, {label}: " + "; ".join(parts) + ".")
+    return out
 
 
 def figure6(env_id: str, variants: dict[str, list[dict]], out: Path, order: list[str]) -> Path:
@@ -303,6 +479,83 @@ def changes_table(previous: dict[str, Any], found: dict[str, dict[str, list[dict
     return "\n".join(lines) + "\n"
 
 
+def platform_section(found: dict[str, dict[str, list[dict]]]) -> tuple[str, str | None]:
+    """Which platforms the cells were trained on (their ``platform.json``), and a warning if more than one
+    or if some cells have no record: their numbers can then differ by the platform as well as by the code."""
+    groups: list[tuple[dict, list[str]]] = []
+    unrecorded, mixed = [], []
+    for env_id, variants in found.items():
+        for variant, runs in variants.items():
+            for r in runs:
+                name = f"{env_id}/{variant}/seed{r['seed']}"
+                sessions = read_platforms(r["path"])
+                if not sessions:
+                    unrecorded.append(name)
+                    continue
+                if any(differences(sessions[0], s) for s in sessions[1:]):
+                    mixed.append(name)
+                for record, names in groups:
+                    if not differences(record, sessions[0]):
+                        names.append(name)
+                        break
+                else:
+                    groups.append((sessions[0], [name]))
+    total = sum(len(names) for _, names in groups) + len(unrecorded)
+    lines = ["## Platform", ""]
+    for record, names in groups:
+        lines.append(f"- {len(names)} of {total} cells: {describe(record)}")
+    if unrecorded:
+        lines.append(f"- {len(unrecorded)} of {total} cells: platform not recorded (trained before dnper-edu "
+                     "recorded it)")
+    warning = None
+    if len(groups) + bool(unrecorded) > 1 or mixed:
+        warning = (f"the cells come from {len(groups)} platform{'s' if len(groups) != 1 else ''}"
+                   + (f" and {len(unrecorded)} have none recorded" if unrecorded else "")
+                   + (f"; {len(mixed)} were resumed on another platform" if mixed else "")
+                   + ": differences between algorithms mix code and platform")
+        lines += ["", f"**Warning:** {warning}."]
+    return "\n".join(lines) + "\n", warning
+
+
+def algorithm_table(variant: str, envs: dict[str, Any], found: dict[str, dict[str, list[dict]]]) -> str:
+    """One algorithm's results in every environment of the grid (for its page on the site)."""
+    header = ["environment", "seeds", "final return [95% CI]", "mean eval return [95% CI]", "solved",
+              "first step at threshold [95% CI]"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for env_id, env in envs.items():
+        st = env["stats"].get(variant)
+        if st is None:
+            continue
+        seeds = len(found[env_id][variant])
+        thr = st["threshold_step"]
+        lines.append(f"| {env_id} | {seeds} | {_ci(st['final_return'], 1)} | {_ci(st['mean_eval_return'], 1)} "
+                     f"| {thr['n']}/{seeds} | {_ci(thr)} |")
+    return "\n".join(lines) + "\n"
+
+
+def command_lines(commands: list[dict[str, Any]]) -> list[str]:
+    """The commands that made the grid, one line per distinct command (a resumed grid records a session per
+    start): its text without ``--workers``, the code it ran and the budgets, with the number of sessions and
+    the first and last start."""
+    groups: dict[str, list[dict[str, Any]]] = {}
+    for command in commands:
+        text = re.sub(r" --workers \d+", "", command.get("command", "?"))
+        key = json.dumps([text, command.get("commit"), command.get("budgets"), command.get("total_steps")])
+        groups.setdefault(key, []).append(command)
+    lines = []
+    for key, sessions in groups.items():
+        text, commit, budgets, total_steps = json.loads(key)
+        first = sessions[0]
+        made = f"dnper-edu {first['version']}" if first.get("version") else "dnper-edu"
+        made += f" at commit `{commit}`" if commit else " (commit not known)"
+        steps = "" if total_steps is None else f", --total-steps {total_steps}"
+        starts = sorted(c.get("started", "?") for c in sessions)
+        when = (f"started {starts[0]}" if len(sessions) == 1
+                else f"{len(sessions)} sessions, {starts[0]} to {starts[-1]}")
+        lines.append(f"- `{text}`, {made}, {when}; budgets `{json.dumps(budgets or {})}`{steps}")
+    return lines
+
+
 def write_report(grid_dir: str | Path, previous: str | Path | None = None) -> Path:
     """Write GRID_DIR/report/ and return the path of report.md. ``previous``: a ``previous.json`` of
     an earlier reproduction (`experiments/snapshot_previous.py`), for a table of what changed."""
@@ -312,42 +565,79 @@ def write_report(grid_dir: str | Path, previous: str | Path | None = None) -> Pa
     out.mkdir(exist_ok=True)
     settings = json.loads((grid / "grid.json").read_text()) if (grid / "grid.json").exists() else {}
     parts = ["# Reproduction report", ""]
-    for command in settings.get("commands", []):
-        steps = "" if command.get("total_steps") is None else f", --total-steps {command['total_steps']}"
-        parts += [f"- `{command.get('command', '?')}` at commit `{command.get('commit', '?')}` "
-                  f"({command.get('started', '?')}); budgets `{json.dumps(command.get('budgets', {}))}`{steps}"]
+    parts += ["## The commands that made these runs", "", *command_lines(settings.get("commands", []))]
     parts.append("")
-    parts += [
-        f"Convergence time: the first episode from which the {CONVERGENCE_WINDOW}-episode moving average of the "
-        f"training return never again falls more than {int(CONVERGENCE_TOLERANCE * 100)}% of the curve's total rise "
-        "below its final level (one-sided: rising above it does not count against it). Threshold: Pendulum-v1 "
-        "-200, MountainCarContinuous-v0 90, LunarLanderContinuous-v3 200, on the deterministic evaluation. "
-        "CI: 95% percentile bootstrap of the mean over seeds; IQM: interquartile mean.", ""]
-    results: dict[str, Any] = {"settings": settings, "envs": {}}
+    platform_md, platform_warning = platform_section(found)
+    parts.append(platform_md)
+    rule = "\n".join([
+        "Runs of two algorithms at one seed share that seed's initial weights and evaluation start states: they "
+        "are a pair. For each measure, DNPER-DDPG's per-seed improvements over the other algorithm get a 95% "
+        "t-interval. The claim *holds* when the interval lies above 0, *does not hold* when it lies below the "
+        "paper's claimed improvement (its value added for the final return, its decrease rate for the time to "
+        "the threshold; where the paper makes no claim, below 0), and otherwise we *cannot tell*, with the "
+        "seeds a paired t-test would need at the measured difference and spread. A *holds* whose interval also "
+        "lies below the claimed size is marked *smaller than claimed*: better, but not by as much as the paper "
+        "says. The rule is symmetric: with no true difference it says *holds* about 2.5% of the time, and with "
+        "exactly the claimed difference *does not hold* at most 2.5% of the time. How often it says "
+        "each verdict (simulated, normal differences):", "", rule_rates_table(),
+        f"The stable-convergence episode (the paper's convergence time): the first episode from which the "
+        f"{CONVERGENCE_WINDOW}-episode moving average of the training return never again falls more than "
+        f"{int(CONVERGENCE_TOLERANCE * 100)}% of the curve's total rise below its final level, in a run that ends "
+        "solved. Threshold: Pendulum-v1 -200, MountainCarContinuous-v0 90, LunarLanderContinuous-v3 200, on the "
+        "deterministic evaluation. IQM: interquartile mean.", ""])
+    (out / "rule.md").write_text(rule)  # for the docs to include
+    parts += ["## How a verdict is decided", "", rule]
+    results: dict[str, Any] = {"settings": settings, "platform_warning": platform_warning, "envs": {}}
+    summary = ["**The paper's claims, judged by the paired rule** (DNPER-DDPG against DDPG, PER-DDPG, TD3, PPO):",
+               ""]
     for env_id in sorted(found, key=lambda e: ENV_ORDER.index(e) if e in ENV_ORDER else 99):
         variants = found[env_id]
         order = [v for v in ["dnper", *BASELINES, *ABLATIONS[1:]] if v in variants]
+        seeds = max(len(runs) for runs in variants.values())
         parts.append(f"## {env_id}\n")
-        conv_md, conv_rows = paper_table(env_id, "convergence", variants)
-        rew_md, rew_rows = paper_table(env_id, "reward", variants)
         stats_md, stats = stats_table(env_id, variants, [v for v in order if v not in ABLATIONS[1:]])
-        verdict_md, verdict_rows = verdict_table(env_id, variants)
-        env_parts = [stats_md, verdict_md, conv_md, rew_md]
+        compare_md, rows = comparison_table(env_id, variants, BASELINES,
+                                            f"Is DNPER-DDPG better? {env_id}, paired by seed")
+        env_parts = [stats_md, compare_md]
         ablations = [v for v in ABLATIONS if v in variants]
+        ablation_rows: list[dict] = []
         if len(ablations) > 1:
             abl_md, abl_stats = stats_table(env_id, variants, ablations)
-            env_parts += ["**Ablations: the paper's two ideas taken apart**\n", abl_md]
+            abl_compare, ablation_rows = comparison_table(env_id, variants, ablations[1:],
+                                                          "DNPER-DDPG against its ablations, paired by seed")
+            env_parts += ["**Ablations: the paper's two ideas taken apart**\n", abl_md, abl_compare]
             stats.update(abl_stats)
+        conv_md, conv_rows = paper_table(env_id, "convergence", variants)
+        rew_md, rew_rows = paper_table(env_id, "reward", variants)
+        env_parts += [conv_md, rew_md, "**The stable-convergence verdicts, by window and tolerance** (the paired "
+                      "rule; the tables above use window 10 and tolerance 0.1)\n", sensitivity_table(env_id, variants)]
+        if env_id in PAPER_BUDGETS:
+            steps = max(r["total_steps"] for runs in variants.values() for r in runs)
+            env_parts.append(f"The paper trained for {PAPER_BUDGETS[env_id]}; these runs for "
+                             f"{steps:,} steps, {seeds} seeds.\n".replace(",", " "))
         parts += env_parts
         (out / f"tables_{env_id}.md").write_text("\n".join(env_parts))  # for the docs to include
         fig = figure6(env_id, variants, out, order)
         points = final_returns_figure(env_id, variants, out, order)
         parts.append(f"![Figure 6, {env_id}]({fig.name})\n")
         parts.append(f"![Final returns, {env_id}]({points.name})\n")
-        results["envs"][env_id] = {"stats": stats, "verdicts": verdict_rows,
+        summary += summary_lines(env_id, rows)
+        results["envs"][env_id] = {"stats": stats, "comparisons": rows, "ablations": ablation_rows,
                                    "convergence": conv_rows, "reward": rew_rows,
-                                   "runs": {v: [{k: r[k] for k in r if k != "cell"} for r in runs]
+                                   "runs": {v: [{k: (Path(r[k]).relative_to(grid).as_posix() if k == "path" else r[k])
+                                                 for k in r if k not in ("cell", "returns")} for r in runs]
                                             for v, runs in variants.items()}}
+    for variant in ["dnper", *BASELINES]:
+        (out / f"algorithm_{variant}.md").write_text(algorithm_table(variant, results["envs"], found))
+    old = overlap_rates()
+    rule_md = (f"The old rule, simulated with 5 seeds a side and no true difference, says *does not hold* "
+               f"{old[DOES_NOT_HOLD]:.1%} of the time and *holds* {old[HOLDS]:.1%}; its percentile-bootstrap "
+               f"interval of a 5-seed mean covers the true mean {old['coverage']:.1%} of the time, not 95%.\n\n"
+               + rule_change_table(found))
+    (out / "rule_change.md").write_text(rule_md)
+    parts += ["## Verdicts by the old rule and by the paired one", "", rule_md]
+    (out / "summary.md").write_text("\n".join(summary) + "\n")
+    parts[2:2] = ["\n".join(summary), ""]
     if previous is not None:
         changes = changes_table(json.loads(Path(previous).read_text()), found)
         (out / "changes.md").write_text(changes)

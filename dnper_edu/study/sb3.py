@@ -3,14 +3,17 @@ r"""PPO from Stable-Baselines3, written into dnper-edu's run-folder format.
 The paper also compares DNPER-DDPG with PPO (Schulman et al., 2017). We do not rebuild PPO: it
 comes from Stable-Baselines3 (the optional ``compare`` extra) with SB3's own defaults, except the
 settings the paper says all its algorithms share (discount factor, hidden sizes). The run folder
-gets the same ``config.json``, ``episodes.csv`` and ``eval.csv`` as any other run (``updates.csv``
-stays empty), and a checkpoint holding only the policy's weights, so that ``dnper-edu eval`` and
-``plot`` work on it and loading it never runs code. A PPO run cannot be resumed half-way.
+gets ``episodes.csv`` and ``eval.csv`` as any other run (``updates.csv`` stays empty), a
+``config.json`` holding only the settings PPO uses (`PPO_SETTINGS`; none of DDPG's replay, noise or
+learning rates), ``sb3.json`` with what SB3 actually ran (its version and every hyperparameter, read
+back from the model), and a checkpoint holding only the policy's weights, so that ``dnper-edu eval``
+and ``plot`` work on it and loading it never runs code. A PPO run cannot be resumed half-way.
 """
 
 from __future__ import annotations
 
 import contextlib
+import json
 import random
 import time
 from collections.abc import Iterator
@@ -22,19 +25,46 @@ import torch
 
 from ..config import Config
 from ..envs import make_env
-from ..errors import ConfigError
-from ..evaluation import evaluate, load_checkpoint_of
+from ..errors import require_extra
+from ..evaluation import evaluate
+from ..provenance import platform_record
 from ..runs import RunDir
 from ..training import torch_settings
 
-INSTALL_HINT = 'PPO comes from Stable-Baselines3: pip install "dnper-edu[compare]"'
+PPO_SETTINGS = ("algo", "env_id", "seed", "total_steps", "gamma", "hidden_sizes", "eval_every", "eval_episodes",
+                "log_every", "checkpoint_every", "threads", "portable")
+"""The `Config` fields a PPO run uses; its config.json holds only these."""
+
+SB3_HYPERPARAMETERS = ("learning_rate", "n_steps", "batch_size", "n_epochs", "gamma", "gae_lambda", "clip_range",
+                       "clip_range_vf", "normalize_advantage", "ent_coef", "vf_coef", "max_grad_norm", "use_sde",
+                       "sde_sample_freq", "target_kl")
+
+
+def sb3_record(model: Any) -> dict[str, Any]:
+    """What SB3 ran: its version, the PPO hyperparameters read back from ``model`` and its policy's shape."""
+    import stable_baselines3
+
+    def plain(value: Any) -> Any:
+        if callable(value):  # SB3 wraps constants in schedules: record the value at the start
+            value = value(1.0)
+        return value if isinstance(value, (bool, int, float, str, type(None))) else repr(value)
+
+    policy = model.policy
+    return {
+        "stable_baselines3": stable_baselines3.__version__,
+        "algorithm": type(model).__name__,
+        "hyperparameters": {name: plain(getattr(model, name)) for name in SB3_HYPERPARAMETERS},
+        "policy": {"class": type(policy).__name__, "net_arch": model.policy_kwargs.get("net_arch"),
+                   "activation_fn": policy.activation_fn.__name__, "ortho_init": policy.ortho_init,
+                   "log_std_init": getattr(policy, "log_std_init", None),
+                   "optimizer": policy.optimizer_class.__name__},
+    }
 
 
 def _ppo_class() -> Any:
-    try:
-        from stable_baselines3 import PPO
-    except ImportError:
-        raise ConfigError(INSTALL_HINT) from None
+    require_extra("stable_baselines3")
+    from stable_baselines3 import PPO
+
     return PPO
 
 
@@ -78,12 +108,17 @@ def train_ppo(config: Config, run_dir: str | Path) -> dict[str, Any]:
 
 
 def _train_ppo(config: Config, run_dir: str | Path) -> dict[str, Any]:
+    require_extra("stable_baselines3")
     from stable_baselines3.common.callbacks import BaseCallback
 
     folder = RunDir(run_dir)
     env, eval_env = make_env(config.env_id), make_env(config.env_id)
     model = make_ppo(config, env)
     folder.create(config)
+    (folder.path / "config.json").write_text(json.dumps({k: v for k, v in config.to_dict().items()
+                                                         if k in PPO_SETTINGS}, indent=2) + "\n")
+    (folder.path / "sb3.json").write_text(json.dumps(sb3_record(model), indent=2) + "\n")
+    folder.record_platform(platform_record(), 0)
     logs = folder.open_logs()
     agent = PPOAgent(model)
     t0 = time.perf_counter()
@@ -135,6 +170,6 @@ def load_ppo_agent(config: Config, state: dict[str, Any]) -> tuple[PPOAgent, Any
 
 def load_ppo_run(run_dir: str | Path) -> tuple[PPOAgent, Config, Any]:
     """The trained PPO agent of a run folder, its config and a fresh env (like `load_agent`)."""
-    _, config, state = load_checkpoint_of(run_dir)
+    config, state = RunDir(run_dir).checkpoint_of_run()
     agent, env = load_ppo_agent(config, state)
     return agent, config, env
