@@ -10,9 +10,10 @@ from dnper_edu import Trainer
 from dnper_edu.runs import load_checkpoint
 from dnper_tui.app import DnperTui, main
 from dnper_tui.session import ThreadSession, make_session
-from dnper_tui.widgets import STEP_COLUMNS, StepTable
+from dnper_tui.widgets import StepTable
 
 from .conftest import tiny
+from .tui_script import ScriptedSession
 
 os.environ["TEXTUAL_ANIMATIONS"] = "none"  # a tab switch draws its end state at once (snapshots under load)
 
@@ -72,7 +73,7 @@ def test_header_counts_pause_stops_step_key_is_one_update_quit_checkpoints(tmp_p
             assert table.row_count == len(trace["indices"])
             first_row = table.get_row_at(0)
             rank_order = np.argsort(trace["ranks"], kind="stable")
-            headers = [h for _, h in STEP_COLUMNS]
+            headers = [c.header for c in table.shown]
             assert first_row[headers.index("slot")] == str(trace["indices"][rank_order[0]])
             y_shown = number(first_row[headers.index("y 11")])
             assert y_shown == pytest.approx(trace["y"][rank_order[0]], rel=6e-3, abs=1e-3)  # 3 significant digits
@@ -140,16 +141,12 @@ def test_cli_errors_are_one_line(capsys, tmp_path):
     assert "needs rank-based replay" in capsys.readouterr().err
 
 
-def paused_app():
-    """A deterministic app for snapshots: 1400 steps trained, then paused, no run folder."""
-    trainer = Trainer(tiny(total_steps=5000, learning_starts=400, log_every=25, eval_every=700))
-    session = ThreadSession(trainer=trainer, paused=False)
-    trainer.run(steps=1400)
-    session.control.pause()
-    return DnperTui(session)
+def paused_app(algo="dnper"):
+    """An app for snapshots: a scripted run (fixed numbers, the same on every CPU) paused at step 1400."""
+    return DnperTui(ScriptedSession(algo, steps=1400))
 
 
-@pytest.mark.parametrize("size", [(120, 40)])  # (at 80 x 24 plotext's tick labels vary run to run: see below)
+@pytest.mark.parametrize("size", [(120, 40), (80, 24)])
 @pytest.mark.parametrize("tab", ["1", "2"])
 def test_snapshot(snap_compare, size, tab):
     os.environ.pop("NO_COLOR", None)
@@ -168,6 +165,40 @@ def test_snapshot(snap_compare, size, tab):
     finally:
         app.session.stop()
         app.session.join(timeout=5)
+
+
+@pytest.mark.parametrize("algo", ["ddpg", "td3", "dnper"])
+@pytest.mark.parametrize("tab", ["2", "3"])
+def test_snapshot_each_algorithm_shows_only_what_it_has(snap_compare, algo, tab):
+    """At 80 x 24: DDPG's Step tab has one critic's columns under eq. 3 and 7; TD3's and DDPG's Buffer tab show
+    uniform replay (the ring, P = 1/S); DNPER-DDPG's show every number of eq. 8 to 14 and the rank plots."""
+    os.environ.pop("NO_COLOR", None)
+    app = DnperTui(ScriptedSession(algo, steps=800))
+
+    async def settle(pilot):
+        await wait_for(pilot, lambda: app.model.paused_at is not None)
+        await pilot.press(tab)
+        if tab == "3":
+            await pilot.press("n")
+            await wait_for(pilot, lambda: app.model.trace is not None and app.model.paused_at[0] == 801)
+        await pilot.pause(0.6)
+        app.refresh_view()
+        await pilot.pause(0.6)
+
+    try:
+        assert snap_compare(app, terminal_size=(80, 24), run_before=settle)
+    finally:
+        app.session.stop()
+
+
+def test_snapshot_a_terminal_too_small_says_so(snap_compare):
+    app = paused_app()
+
+    async def settle(pilot):
+        await wait_for(pilot, lambda: app.model.meta is not None)
+        await pilot.pause(0.5)
+
+    assert snap_compare(app, terminal_size=(40, 12), run_before=settle)
 
 
 def test_ten_fast_n_presses_run_ten_updates():
@@ -189,36 +220,6 @@ def test_ten_fast_n_presses_run_ten_updates():
 
     asyncio.run(scenario())
     assert session.join(timeout=10)
-
-
-def step_tab_app():
-    """A deterministic app paused after one traced update, on the Step tab."""
-    trainer = Trainer(tiny(total_steps=5000, learning_starts=400, log_every=25, eval_every=700))
-    trainer.run(steps=800)
-    session = ThreadSession(trainer=trainer, paused=True)
-    return DnperTui(session)
-
-
-def test_snapshot_step_tab_80x24_every_column(snap_compare):
-    os.environ.pop("NO_COLOR", None)
-    app = step_tab_app()
-
-    async def settle(pilot):
-        await wait_for(pilot, lambda: app.model.paused_at is not None)
-        await pilot.press("3")
-        await pilot.press("n")
-        await wait_for(pilot, lambda: app.model.trace is not None and app.model.paused_at is not None
-                       and app.model.paused_at[0] == 801)
-        await pilot.pause(0.6)
-        # every column of eq. 8 to 14 is on screen at 80 columns, no scrolling
-        table = app.query_one(StepTable)
-        assert sum(c.get_render_width(table) for c in table.ordered_columns) <= 80
-
-    try:
-        assert snap_compare(app, terminal_size=(80, 24), run_before=settle)
-    finally:
-        app.session.stop()
-        app.session.join(timeout=5)
 
 
 def screen_lines(svg: str) -> list[str]:
@@ -272,7 +273,7 @@ def test_80x24_every_panel_is_readable(tab):
     asyncio.run(scenario())
     app.session.join(timeout=5)
     text = "\n".join(screen["lines"])
-    titles = {"1": ["returns:", "loss: critic eq.2", "mean Q1, Q2", "episode 7, step 1,400"],
+    titles = {"1": ["returns", "loss", "Q1, Q2 (L)", "episode 7, step 1,400"],
               "2": ["priorities p", "P(rank) eq.12", "IS weights eq.13", "Rank-based replay", "slots 1-",
                     "^=batch", "W=next write"]}[tab]
     for title in titles:
@@ -316,16 +317,18 @@ def test_the_rate_restarts_when_training_resumes():
 
 
 def test_the_help_text_is_paragraphs_the_screen_wraps():
-    from dnper_tui.app import _prose
+    from dnper_tui.help import _prose
 
     assert _prose("one line\nof a paragraph\n\nthe next\n") == "one line of a paragraph\n\nthe next\n"
 
 
-@pytest.mark.parametrize(("algo", "y_header", "p_header", "detail"), [
-    ("ddpg", "y 3", "p", "(eq.3)"), ("per-ddpg", "y 3", "p |δ|", "PER's priority"),
-    ("dnper", "y1 8", "p 14", "(eq.14)"),
+@pytest.mark.parametrize(("algo", "headers", "absent", "detail"), [
+    ("ddpg", ["y 3", "|δ| 7", "Q"], ["rank", "y2 9", "p 14"], "y = r + γ(1-d)·Q' = "),
+    ("per-ddpg", ["y 3", "rank", "p=|δ|+ε"], ["y2 9", "p 14"], "y = r + γ(1-d)·Q' = "),
+    ("td3", ["y1 8", "y2 9", "y 11"], ["rank", "P 12", "p 14"], "y2 = r + γ(1-d)·Q2' = "),
+    ("dnper", ["y1 8", "y2 9", "p 14", "W 13"], ["y 3"], "y1 = r + γ(1-d)·Q1' = "),
 ])
-def test_the_step_tab_says_what_each_algorithm_computes(algo, y_header, p_header, detail):
+def test_the_step_tab_says_what_each_algorithm_computes(algo, headers, absent, detail):
     session = ThreadSession(config=small(algo=algo), paused=True)
     app = DnperTui(session)
 
@@ -337,9 +340,148 @@ def test_the_step_tab_says_what_each_algorithm_computes(algo, y_header, p_header
             await pilot.press("3")
             await pilot.pause(0.5)
             labels = [str(c.label) for c in app.query_one(StepTable).columns.values()]
-            assert y_header in labels and p_header in labels
+            assert set(headers) <= set(labels) and not set(absent) & set(labels), labels
             assert detail in str(app.query_one("#row-detail").render())
             await pilot.press("q")
 
     asyncio.run(scenario())
     assert session.join(timeout=10)
+
+
+def run_scripted(app, scenario, size=(100, 30)):
+    async def main():
+        async with app.run_test(size=size) as pilot:
+            await wait_for(pilot, lambda: app.model.paused_at is not None)
+            await scenario(pilot)
+            await pilot.press("q")
+
+    asyncio.run(main())
+
+
+def test_the_header_and_the_agent_line_agree_mid_run():
+    """One state per refresh: the header's step and episode are those of the line under the plots."""
+    import re
+
+    session = ScriptedSession("dnper", steps=1337, paused=False)  # mid-episode, and running on
+    app = DnperTui(session)
+    seen = {}
+
+    async def scenario(pilot):
+        for _ in range(5):
+            await pilot.pause(0.3)
+            lines = screen_lines(app.export_screenshot())
+            header = re.search(r"step ([\d,]+)/[\d,]+ episode (\d+)", lines[0])
+            agent = next(re.search(r"episode (\d+), step ([\d,]+):", ln) for ln in lines
+                         if re.search(r"episode (\d+), step ([\d,]+):", ln))
+            assert header.group(1) == agent.group(2) and header.group(2) == agent.group(1), lines
+            seen["step"] = header.group(1)
+
+    async def main():
+        async with app.run_test(size=(100, 30)) as pilot:
+            await wait_for(pilot, lambda: app.model.meta is not None)
+            await scenario(pilot)
+            await pilot.press("q")
+
+    asyncio.run(main())
+    assert seen["step"] != "1,337"  # it was running: the step moved while both agreed
+
+
+def test_smoothing_and_time_window_keys_change_the_plots():
+    from dnper_tui.widgets import LossPlot, ReturnsPlot
+
+    app = DnperTui(ScriptedSession("dnper", steps=14_000, total_steps=50_000))
+    drawn = {}
+
+    async def scenario(pilot):
+        drawn["view0"] = (app.view.smoothing, app.view.window)
+        drawn["returns_plain"] = app.query_one(ReturnsPlot).last_draw
+        await pilot.press("s")
+        await pilot.pause(0.3)
+        drawn["view1"] = (app.view.smoothing, app.view.window)
+        drawn["returns_smooth"] = app.query_one(ReturnsPlot).last_draw
+        await pilot.press("w")
+        await pilot.pause(0.3)
+        drawn["view2"] = (app.view.smoothing, app.view.window)
+        drawn["returns_window"] = app.query_one(ReturnsPlot).last_draw
+        drawn["loss_window"] = app.query_one(LossPlot).last_draw
+
+    run_scripted(app, scenario, size=(120, 40))
+    assert drawn["view0"] == (10, None) and drawn["view1"] == (50, None) and drawn["view2"] == (50, 10_000)
+    plain, smooth, window = drawn["returns_plain"], drawn["returns_smooth"], drawn["returns_window"]
+    assert "avg 10" in plain["title"] and "avg 50" in smooth["title"]
+    assert smooth["curve"] != plain["curve"]  # another moving average drawn
+    assert min(window["xs"]) > 14_000 - 10_000 >= min(smooth["xs"])
+    assert min(drawn["loss_window"]["xs"]) > 4_000
+
+
+def test_before_the_trainer_is_built_only_help_and_quit_are_offered():
+    class Slow(ScriptedSession):
+        def start(self):
+            self.started = self._alive = True
+            from dnper_tui.session import Progress
+
+            self.events.put(Progress("importing torch, gymnasium and the training code"))
+
+    app = DnperTui(Slow("dnper"))
+
+    async def main():
+        async with app.run_test(size=(100, 30)) as pilot:
+            await pilot.pause(0.5)
+            header = screen_lines(app.export_screenshot())[0]
+            assert "importing torch, gymnasium and the training code ..." in header
+            for action in ("pause", "resume", "step", "checkpoint"):
+                assert app.check_action(action, ()) is False
+            assert app.check_action("quit_training", ()) and app.check_action("help", ())
+            await pilot.press("q")
+
+    asyncio.run(main())
+
+
+def test_while_help_is_open_the_footer_offers_its_own_keys():
+    app = paused_app()
+
+    async def scenario(pilot):
+        await pilot.press("question_mark")
+        await pilot.pause(0.5)
+        footer = screen_lines(app.export_screenshot())[-1]
+        assert "esc close help" in footer and "q quit" in footer and "1 update" not in footer, footer
+        help_text = str(app.screen.query_one("Static").render())
+        for field in ("last ep", "best ep", "eval", "ETA", "saved", "WARM-UP"):
+            assert field in help_text, field
+        await pilot.press("escape")
+
+    run_scripted(app, scenario)
+
+
+def test_tui_help_lists_only_the_algorithms_it_runs(capsys):
+    from dnper_tui.cli import build_parser
+
+    text = build_parser().format_help()
+    assert "ddpg, per-ddpg, td3, dnper" in text and "ppo" not in text.split("--env")[0].split("--algo")[1]
+
+
+def test_a_lunar_lander_agent_line_wraps_in_a_narrow_panel_and_keeps_every_number():
+    from dnper_tui.agent_view import describe, wrap_parts
+
+    obs = np.array([0.12, 1.23, -0.05, 0.4, 0.06, 0.0, 0.0, 1.0])
+    lines = wrap_parts("episode 12, step 12,345: ", describe("LunarLanderContinuous-v3", obs, np.array([0.5, -0.2])),
+                       38)  # the agent panel at 100 columns
+    assert all(len(line) <= 38 for line in lines) and len(lines) > 1
+    text = " ".join(lines)
+    for shown in ("x +0.12", "y +1.23", "tilt +3 deg", "legs 01", "engines +0.50 -0.20"):
+        assert shown in text
+
+
+@pytest.mark.parametrize("algo", ["ddpg", "per-ddpg", "td3", "dnper"])
+@pytest.mark.parametrize("size", [(80, 24), (120, 40), (61, 17)])
+def test_every_tab_of_every_algorithm_draws_without_an_error(algo, size):
+    """(A snapshot shows whatever was drawn, a half-drawn screen too: here any error ends the test.)"""
+    app = DnperTui(ScriptedSession(algo, steps=700))
+
+    async def scenario(pilot):
+        for key in ("2", "3", "n", "s", "w", "1", "2"):
+            await pilot.press(key)
+            await pilot.pause(0.2)
+            app.refresh_view()
+
+    run_scripted(app, scenario, size=size)

@@ -1,6 +1,7 @@
 """dnper-tui in a real terminal: tmux starts it, we read the screen, leave it every way a user can,
 and check that the run was kept and that the printed resume command works."""
 
+import contextlib
 import os
 import re
 import shutil
@@ -9,6 +10,7 @@ import subprocess
 import sys
 import time
 import uuid
+from pathlib import Path
 
 import pytest
 
@@ -135,8 +137,9 @@ def test_question_mark_opens_the_help(tmp_path):
     try:
         term.wait_for(r"PAUSED")
         term.keys("?")
-        screen = term.wait_for("dnper-tui: keys")
-        assert "one slot can appear twice" in screen.lower() or "Training [1]" in screen
+        term.wait_for("dnper-tui: keys")
+        term.wait_for("The header. Line 1")
+        term.wait_for("esc close help")
         term.keys("Escape")
         time.sleep(0.5)
         assert "dnper-tui: keys" not in term.screen()
@@ -162,5 +165,163 @@ def test_closing_the_terminal_keeps_the_run_and_the_app_ends(tmp_path):
         assert load_checkpoint(run / "checkpoint.pt")["counters"]["step"] > 500
         lingering = subprocess.run(["pgrep", "-f", f"--out {run}"], capture_output=True, text=True).stdout.split()
         assert not lingering, f"processes of the run still alive: {lingering}"
+    finally:
+        term.close()
+
+
+# -- every way the terminal can go away ends the app within 5 s, the checkpoint written ---------------------
+# Textual draws on standard error through a writer thread; when nothing reads that output (a stalled or closed
+# terminal, a pipe nobody reads) the writer blocks, its queue fills, and the app's main thread blocks with it.
+# Each test below makes the writer block (or its output break), then takes the terminal away.
+
+def _alive(pid: int) -> bool:
+    """The process runs (an ended one that its parent has not reaped yet, a zombie, does not)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, ProcessLookupError, IndexError):
+        return subprocess.run(["kill", "-0", str(pid)], capture_output=True).returncode == 0
+    return state != "Z"
+
+
+def _ended_within(pid: int, seconds: float) -> float:
+    start = time.time()
+    while time.time() - start < seconds and _alive(pid):
+        time.sleep(0.05)
+    return time.time() - start
+
+
+def _training(run, timeout=120.0) -> None:
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        episodes = run / "episodes.csv"
+        if episodes.exists() and len(episodes.read_text().splitlines()) >= 3:  # two episodes done: updating
+            return
+        time.sleep(0.2)
+    raise AssertionError("training did not start")
+
+
+def _kept(run) -> None:
+    assert load_checkpoint(run / "checkpoint.pt")["counters"]["step"] > 400
+    lingering = subprocess.run(["pgrep", "-f", f"--out {run}"], capture_output=True, text=True).stdout.split()
+    assert not lingering, f"processes of the run still alive: {lingering}"
+
+
+def test_a_stalled_terminal_that_hangs_up_ends_the_app(tmp_path):
+    """tmux stops reading the app's terminal (its server is stopped), so the app's writer blocks; then the app
+    gets SIGHUP, as a closed terminal sends it."""
+    run = tmp_path / "run"
+    term = Terminal(tmp_path, f"{TUI} --out {run} {TINY}")
+    server = None
+    try:
+        wait_running(term)
+        _training(run)
+        app = term.pid()
+        server = int(term.tmux("display-message", "-p", "#{pid}").stdout.strip())
+        os.kill(server, signal.SIGSTOP)  # nothing reads the pty now: the app's writes block once it is full
+        time.sleep(8.0)  # (a few frames a second of changing plots fill it within seconds)
+        os.kill(app, signal.SIGHUP)
+        assert _ended_within(app, 15.0) < 5.0, "the app still runs"
+        _kept(run)
+    finally:
+        if server is not None:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(server, signal.SIGCONT)
+        term.close()
+
+
+def test_a_killed_window_ends_the_app(tmp_path):
+    run = tmp_path / "run"
+    term = Terminal(tmp_path, f"{TUI} --out {run} {TINY}")
+    try:
+        wait_running(term)
+        _training(run)
+        app = term.pid()
+        term.tmux("kill-window", "-t", "t")
+        assert _ended_within(app, 15.0) < 5.0, "the app still runs"
+        _kept(run)
+    finally:
+        term.close()
+
+
+def _start_detached(run, stdin, stderr, stdout=subprocess.DEVNULL):
+    return subprocess.Popen([sys.executable, "-m", "dnper_tui.app", "--out", str(run), *TINY.split()],
+                            stdin=stdin, stdout=stdout, stderr=stderr, start_new_session=True)
+
+
+def test_a_pty_closed_under_it_ends_the_app(tmp_path):
+    """The app on a pty of its own whose other end nobody reads (the writer blocks), then closed (SIGHUP)."""
+    import pty
+
+    run = tmp_path / "run"
+    master, slave = pty.openpty()
+    os.set_blocking(master, False)
+
+    def own_terminal():  # the pty becomes the app's controlling terminal: closing it hangs the app up
+        import fcntl
+        import termios
+
+        fcntl.ioctl(0, termios.TIOCSCTTY, 0)
+
+    proc = subprocess.Popen([sys.executable, "-m", "dnper_tui.app", "--out", str(run), *TINY.split()],
+                            stdin=slave, stdout=slave, stderr=slave, start_new_session=True, preexec_fn=own_terminal)
+    os.close(slave)
+    try:
+        _training(run)
+        time.sleep(8.0)  # nobody reads the master: the pty fills, the app's writer blocks
+        os.close(master)
+        assert _ended_within(proc.pid, 15.0) < 5.0, "the app still runs"
+        proc.wait(timeout=10)
+        _kept(run)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
+def test_output_to_a_closed_pipe_ends_the_app(tmp_path):
+    run = tmp_path / "run"
+    proc = _start_detached(run, subprocess.DEVNULL, subprocess.PIPE)
+    try:
+        _training(run)
+        proc.stderr.close()  # the reading end goes: every write now fails (EPIPE)
+        assert _ended_within(proc.pid, 15.0) < 5.0, "the app still runs"
+        proc.wait(timeout=10)
+        _kept(run)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
+def test_sigterm_with_no_terminal_and_output_nobody_reads_ends_the_app(tmp_path):
+    """As `timeout 60 dnper-tui ... </dev/null` with its output piped: SIGTERM while the writer is blocked."""
+    run = tmp_path / "run"
+    proc = _start_detached(run, subprocess.DEVNULL, subprocess.PIPE)  # a pipe nobody reads: it fills, then blocks
+    try:
+        _training(run)
+        time.sleep(2.0)
+        proc.send_signal(signal.SIGTERM)
+        assert _ended_within(proc.pid, 15.0) < 5.0, "the app still runs"
+        assert proc.wait(timeout=10) == 143
+        _kept(run)
+    finally:
+        proc.stderr.close()
+        if proc.poll() is None:
+            proc.kill()
+
+
+def test_kill_9_of_the_app_puts_no_warning_on_the_screen_and_training_stops(tmp_path):
+    run = tmp_path / "run"
+    term = Terminal(tmp_path, f"{TUI} --out {run} {TINY}")
+    try:
+        wait_running(term)
+        app = term.pid()
+        children = subprocess.run(["pgrep", "-P", str(app)], capture_output=True, text=True).stdout.split()
+        os.kill(app, signal.SIGKILL)
+        deadline = time.time() + 20
+        while time.time() < deadline and any(_alive(int(c)) for c in children):
+            time.sleep(0.2)
+        time.sleep(1.0)
+        screen = term.screen()
+        assert "leaked" not in screen and "resource_tracker" not in screen, screen
+        assert (run / "checkpoint.pt").exists()  # the child saw its parent go, stopped and saved
     finally:
         term.close()

@@ -58,18 +58,32 @@ class BrailleCanvas:
         return ["".join(chr(0x2800 + int(c)) for c in row) for row in self.cells]
 
 
-def describe(env_id: str, obs: np.ndarray, action: np.ndarray) -> str:
-    """One line: what the agent sees and does, in the environment's own terms."""
+def describe(env_id: str, obs: np.ndarray, action: np.ndarray) -> list[str]:
+    """What the agent sees and does, in the environment's own terms: a few short parts, which a panel joins
+    into one line where it has room and wraps between parts where it has not."""
     a = " ".join(f"{x:+.2f}" for x in np.atleast_1d(action))
     if env_id.startswith("Pendulum"):
         theta = math.degrees(math.atan2(obs[1], obs[0]))
-        return f"angle {theta:+4.0f} deg (0 = upright), speed {obs[2]:+.1f} rad/s, torque {a}"
+        return [f"angle {theta:+4.0f} deg (0 = upright)", f"speed {obs[2]:+.1f} rad/s", f"torque {a}"]
     if env_id.startswith("MountainCar"):
-        return f"position {obs[0]:+.2f} (goal 0.45), velocity {obs[1]:+.3f}, force {a}"
+        return [f"position {obs[0]:+.2f} (goal 0.45)", f"velocity {obs[1]:+.3f}", f"force {a}"]
     if env_id.startswith("LunarLander"):
-        return (f"x {obs[0]:+.2f} y {obs[1]:+.2f}, tilt {math.degrees(obs[4]):+.0f} deg, "
-                f"legs {int(obs[6])}{int(obs[7])}, engines {a}")
-    return "obs " + " ".join(f"{x:+.2f}" for x in obs[:6]) + f"  action {a}"
+        return [f"x {obs[0]:+.2f} y {obs[1]:+.2f}", f"tilt {math.degrees(obs[4]):+.0f} deg",
+                f"legs {int(obs[6])}{int(obs[7])}", f"engines {a}"]
+    return ["obs " + " ".join(f"{x:+.2f}" for x in obs[:6]), f"action {a}"]
+
+
+def wrap_parts(head: str, parts: list[str], width: int) -> list[str]:
+    """``head`` and the parts, joined with ", " into lines of at most ``width`` where they fit (a part longer
+    than a line gets a line of its own)."""
+    lines, line = [], head
+    for part in parts:
+        sep = "" if line in ("", head) else ", "
+        if line and len(line) + len(sep) + len(part) > width:
+            lines.append(line.rstrip() + ("," if sep else ""))
+            line, sep = "", ""
+        line += sep + part
+    return [*lines, line]
 
 
 def draw(env_id: str, obs: np.ndarray, action: np.ndarray, width: int, height: int) -> list[str] | None:
@@ -149,6 +163,7 @@ class AgentView(Static):
     _frame: tuple | None = None
 
     def show(self, env_id: str, obs: np.ndarray, action: np.ndarray, step: int, episode: int) -> None:
+        """The agent at ``step`` of ``episode`` (the episode in progress, 1-based, as the header says)."""
         self._frame = (env_id, obs, action, step, episode)
         self._render_frame()
 
@@ -162,8 +177,12 @@ class AgentView(Static):
         env_id, obs, action, step, episode = self._frame
         width, height = max(0, self.size.width), max(0, self.size.height - 1)
         text = Text(no_wrap=True, overflow="ellipsis")
-        text.append(f"episode {episode + 1}, step {step:,}: ", style="bold")
-        text.append(describe(env_id, obs, action))
+        head = f"episode {episode}, step {step:,}: "
+        lines = wrap_parts(head, describe(env_id, obs, action), max(16, width))
+        bold = len(head) if lines[0].startswith(head) else len(lines[0])
+        text.append(lines[0][:bold], style="bold")
+        text.append("\n".join([lines[0][bold:], *lines[1:]]))
+        height -= len(lines) - 1  # the drawing below gets the rest
         rows = draw(env_id, obs, action, width, height) if width >= 16 and height >= 4 else None
         if rows is not None:
             for row in rows:

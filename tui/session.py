@@ -24,41 +24,48 @@ import time
 import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from dnper_edu import Config, Control, Trainer
+from dnper_edu.config import Config
+from dnper_edu.control import Control
 from dnper_edu.errors import DnperError
-from dnper_edu.runs import read_csv
-from dnper_edu.training import EnvStep, EpisodeEnd, Event, Finished, Paused, UpdateLog, UpdateTrace
+from dnper_edu.events import EnvStep, EpisodeEnd, Event, Finished, Paused, UpdateLog, UpdateTrace
+
+if TYPE_CHECKING:  # (torch loads with these: the child reports its progress before it imports them)
+    from dnper_edu.algorithms import AlgoSpec
+    from dnper_edu.training import Trainer
 
 SNAPSHOT_INTERVAL = 0.25  # seconds between buffer snapshots (the UI refreshes at about 4 Hz)
 FRAME_INTERVAL = 0.05  # seconds between EnvStep events forwarded to the UI (the agent's drawing)
 
 
 @dataclass(frozen=True)
-class Started:
-    """The session's trainer is built: what the header needs to know, and the history so far."""
+class Progress:
+    """What the session is doing before its trainer is built (imports, the environment, a checkpoint)."""
 
-    algo: str
-    env_id: str
-    seed: int
-    total_steps: int
+    message: str
+
+
+@dataclass(frozen=True)
+class Started:
+    """The session's trainer is built: the run's settings, what its algorithm is made of, and the history
+    so far (a resumed run's)."""
+
+    config: Config
+    spec: AlgoSpec
     step: int
     episode: int
     run_dir: str | None
-    alpha: float
-    prioritized: bool
     returns: tuple[tuple[int, float], ...]
-    n_critics: int = 2
-    priority: str | None = None  # "td", "dnper" or None (uniform replay)
-    policy_delay: int = 1
-    target_noise: bool = True
-    actor_objective: str = "min"
     updates: tuple[dict[str, Any], ...] = ()  # the rows of updates.csv so far (a resumed run)
     evals: tuple[tuple[int, float, float], ...] = ()  # (step, mean, std) of eval.csv so far
     log_path: str | None = None  # where the training process writes its errors
+
+    @property
+    def prioritized(self) -> bool:
+        return self.spec.replay == "rank"
 
 
 @dataclass(frozen=True)
@@ -138,6 +145,8 @@ class Forwarder:
 
 def build_trainer(config: Config | None, run_dir: str | None, resume: str | None, forwarder: Forwarder,
                   control: Control, total_steps: int | None = None) -> Trainer:
+    from dnper_edu.training import Trainer
+
     if resume is not None:  # total_steps: a new length for the resumed run (None: its own)
         trainer = Trainer.resume(resume, observers=[forwarder], control=control, total_steps=total_steps)
     else:
@@ -149,6 +158,8 @@ def build_trainer(config: Config | None, run_dir: str | None, resume: str | None
 
 def _history(trainer: Trainer) -> tuple[tuple[dict[str, Any], ...], tuple[tuple[int, float, float], ...]]:
     """The update rows and evaluations a resumed run has already written to its folder."""
+    from dnper_edu.runs import read_csv
+
     if trainer.run_dir is None:
         return (), ()
     path = trainer.run_dir.path
@@ -166,13 +177,10 @@ def _history(trainer: Trainer) -> tuple[tuple[dict[str, Any], ...], tuple[tuple[
 
 
 def started_event(trainer: Trainer, log_path: str | None = None) -> Started:
-    cfg, spec = trainer.config, trainer.spec
     returns = tuple(zip(trainer.episode_end_steps, trainer.episode_returns, strict=True))
     updates, evals = _history(trainer)
-    return Started(cfg.algo, cfg.env_id, cfg.seed, cfg.total_steps, trainer.step, trainer.episode,
-                   None if trainer.run_dir is None else str(trainer.run_dir.path), cfg.alpha,
-                   trainer.buffer.prioritized, returns, spec.n_critics, spec.priority, spec.policy_delay,
-                   spec.target_noise, spec.actor_objective, updates, evals, log_path)
+    return Started(trainer.config, trainer.spec, trainer.step, trainer.episode,
+                   None if trainer.run_dir is None else str(trainer.run_dir.path), returns, updates, evals, log_path)
 
 
 def _train(trainer: Trainer, out: Any, log_path: str | None = None) -> None:
@@ -217,6 +225,9 @@ class _Session:
     def join(self, timeout: float | None = None) -> bool:
         self._worker.join(timeout)
         return not self._worker.is_alive()
+
+    def terminate(self) -> None:
+        """End a training side that hangs (a child process can be ended; a thread cannot, and ends with the app)."""
 
     @property
     def alive(self) -> bool:
@@ -274,7 +285,8 @@ def _child(config_dict: dict | None, run_dir: str | None, resume: str | None, pa
     control = Control(paused=paused)
     # the app decides when to stop: a hang-up or Ctrl+C of the terminal reaches it, and it tells us;
     # a SIGTERM sent to us directly stops training like the app's q (the checkpoint is written)
-    signal.signal(signal.SIGHUP, signal.SIG_IGN)
+    if hasattr(signal, "SIGHUP"):  # (Windows has none)
+        signal.signal(signal.SIGHUP, signal.SIG_IGN)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, lambda signum, frame: control.stop())
     parent = os.getppid()
@@ -288,8 +300,13 @@ def _child(config_dict: dict | None, run_dir: str | None, resume: str | None, pa
 
     threading.Thread(target=watch_parent, daemon=True).start()
     forwarder = Forwarder([], events)
+    events.put(Progress("importing torch, gymnasium and the training code"))
+    import dnper_edu.training  # noqa: F401 (the long part of the start, reported before it)
+
+    config = None if config_dict is None else Config.from_dict(config_dict)
+    events.put(Progress(f"resuming {resume}: loading its checkpoint, replaying its episode" if resume else
+                        f"building {config.env_id}, the networks and the replay buffer"))
     try:
-        config = None if config_dict is None else Config.from_dict(config_dict)
         trainer = build_trainer(config, run_dir, resume, forwarder, control, total_steps)
     except DnperError as err:
         events.put(Failed(str(err)))
@@ -322,8 +339,6 @@ class ProcessSession(_Session):
     def __init__(self, config: Config | None = None, run_dir: str | None = None, resume: str | None = None,
                  paused: bool = False, total_steps: int | None = None) -> None:
         ctx = mp.get_context("spawn")
-        self.events = ctx.Queue()
-        commands = ctx.Queue()
         folder = resume or run_dir
         if folder is not None:
             Path(folder).mkdir(parents=True, exist_ok=True)
@@ -331,6 +346,9 @@ class ProcessSession(_Session):
         else:
             fd, self.log_path = tempfile.mkstemp(prefix="dnper-tui-", suffix=".log")
             os.close(fd)
+        _quiet_resource_tracker(self.log_path)  # (before the queues: they start it)
+        self.events = ctx.Queue()
+        commands = ctx.Queue()
         self._worker = ctx.Process(
             target=_child, name="dnper-training", daemon=True,
             args=(None if config is None else config.to_dict(), run_dir, resume, paused, self.events, commands,
@@ -345,40 +363,49 @@ class ProcessSession(_Session):
             self._worker.join(timeout=5)
 
 
-class _RemoteControl:
-    """The UI side of a child's control channel; mirrors the state the UI shows."""
+def _quiet_resource_tracker(log_path: str) -> None:
+    """multiprocessing's resource tracker, a process of its own started at the first queue, writes a warning
+    about "leaked semaphores" to its standard error if the app is killed (kill -9): start it now with its
+    standard error in the training log, so that the warning never lands on the terminal."""
+    from multiprocessing import resource_tracker
+
+    fd = os.open(log_path, os.O_WRONLY | os.O_APPEND | os.O_CREAT)
+    saved = os.dup(2)
+    try:
+        os.dup2(fd, 2)
+        resource_tracker.ensure_running()
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(fd)
+
+
+class _RemoteControl(Control):
+    """The UI side of a child's control channel: the same states as the child's `Control` (what the UI
+    shows), and every request forwarded to the child, which acts on it."""
 
     def __init__(self, commands: Any, paused: bool) -> None:
+        super().__init__(paused)
         self._commands = commands
-        self.state = "paused" if paused else "running"
-        self.stop_requested = False
-
-    @property
-    def paused(self) -> bool:
-        return self.state == "paused"
 
     def pause(self) -> None:
-        self.state = "paused"
+        super().pause()
         self._commands.put("pause")
 
     def resume(self) -> None:
-        self.state = "running"
+        super().resume()
         self._commands.put("resume")
 
     def step(self) -> None:
         if self.state == "paused":
-            self.state = "stepping"
+            super().step()
             self._commands.put("step")
-
-    def update_done(self) -> None:
-        if self.state == "stepping":
-            self.state = "paused"
 
     def request_checkpoint(self) -> None:
         self._commands.put("checkpoint")
 
     def stop(self) -> None:
-        self.stop_requested = True
+        super().stop()
         self._commands.put("stop")
 
 
@@ -390,4 +417,5 @@ def make_session(backend: str, **kwargs: Any) -> ThreadSession | ProcessSession:
     raise ValueError(f"backend must be 'thread' or 'process', got {backend!r}")
 
 
-__all__ = ["BufferSnapshot", "Failed", "ProcessSession", "Started", "ThreadSession", "make_session", "snapshot"]
+__all__ = ["BufferSnapshot", "Failed", "ProcessSession", "Progress", "Started", "ThreadSession", "make_session",
+           "snapshot"]

@@ -11,15 +11,17 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from rich.text import Text
 from textual.widgets import DataTable, Static
-from textual.widgets.data_table import ColumnKey
 from textual_plotext import PlotextPlot
 
+from dnper_edu.algorithms import AlgoSpec
 from dnper_edu.replay import rank_probabilities
 from dnper_edu.study.plots import moving_average
+from dnper_edu.trace import Column, step_columns, target_arithmetic
 
 LEVELS = " ▁▂▃▄▅▆▇█"  # block heights encode a value without colour
 
@@ -63,20 +65,75 @@ def nice_ticks(lo: float, hi: float, n: int = 3) -> list[float]:
     return best or [lo, hi]
 
 
-class Plot(PlotextPlot):
-    """A plotext plot with compact, few ticks (labels that do not run together at 80 columns)."""
+def distinct_ticks(lo: float, hi: float, n: int) -> list[float]:
+    """`nice_ticks` whose compact labels are all different ("1.1k 1.1k 1.2k" becomes "1.0k 1.5k"), and
+    never more than ``n``."""
+    for k in range(n, 1, -1):
+        ticks = nice_ticks(lo, hi, k)[:n]
+        labels = [compact(t) for t in ticks]
+        if len(set(labels)) == len(labels):
+            return ticks
+    return [lo, hi] if compact(lo) != compact(hi) else [lo]
 
-    def ticks(self, xs: Sequence[float], ys: Sequence[float], yside: str = "left") -> None:
+
+@dataclass
+class View:
+    """How the curves are shown: the smoothing window (episodes for returns, logged updates for losses and
+    Q) and the time window (the last ``window`` steps, or all of them)."""
+
+    smoothing: int = 10
+    window: int | None = None
+
+
+SMOOTHING = (1, 10, 50)  # the s key cycles through these (1: no smoothing)
+WINDOWS = (None, 10_000)  # the w key: every step, or the last 10 000
+
+
+def in_window(points: Sequence, view: View, latest: int) -> list:
+    """The points (first element a step) inside the time window."""
+    if view.window is None:
+        return list(points)
+    return [p for p in points if p[0] > latest - view.window]
+
+
+def smoothed(values: Sequence[float], view: View) -> list[float]:
+    return list(values) if view.smoothing <= 1 else moving_average(np.asarray(values, dtype=float),
+                                                                   view.smoothing).tolist()
+
+
+class Plot(PlotextPlot):
+    """A plotext plot with compact, few and distinct ticks (labels that do not run together at 80 columns),
+    a title that fits its width, and a legend only where it has room above the data (never over a point);
+    without one, the title names each series' marker."""
+
+    last_draw: dict | None = None  # what the last draw showed (its title, x values and main curve): for tests
+
+    def rows(self) -> int:
+        return max(1, self.size.height - 4)  # (the title and the x axis take the rest)
+
+    def legend_fits(self, series: int) -> bool:
+        return self.rows() >= 3 * series + 2
+
+    def fit_title(self, *candidates: str) -> None:
+        """The first title that fits the plot's width (plotext draws none that does not)."""
+        room = max(10, self.size.width - 2)
+        self.title = next((t for t in candidates if len(t) <= room), candidates[-1][:room])
+        self.plt.title(self.title)
+
+    def ticks(self, xs: Sequence[float], ys: Sequence[float], yside: str = "left", legend_rows: int = 0) -> None:
         plt = self.plt
         if len(xs):
-            xt = nice_ticks(float(min(xs)), float(max(xs)), 4)
+            xt = distinct_ticks(float(min(xs)), float(max(xs)), 4)
             plt.xticks(xt, [compact(t) for t in xt])
-        if len(ys):
-            finite = [y for y in ys if y == y]
-            if finite:
-                yt = nice_ticks(float(min(finite)), float(max(finite)), 3)
-                yt = [yt[0], yt[-1]] if len(yt) > 2 else yt  # two labels: on a 4-row plot they never collide
-                plt.yticks(yt, [compact(t) for t in yt], yside=yside)
+        finite = [y for y in ys if y == y]
+        if finite:
+            lo, hi = float(min(finite)), float(max(finite))
+            yt = distinct_ticks(lo, hi, 3)
+            yt = [yt[0], yt[-1]] if len(yt) > 2 else yt  # two labels: on a 4-row plot they never collide
+            plt.yticks(yt, [compact(t) for t in yt], yside=yside)
+            if legend_rows:  # headroom: the legend's rows sit above the highest point
+                span = (hi - lo) or max(1.0, abs(hi))
+                plt.ylim(lo, hi + span * legend_rows / max(1, self.rows() - legend_rows), yside=yside)
 
     def markers(self, *names: str) -> list[str]:
         """Braille lines in colour; a distinct character per series without colour."""
@@ -88,69 +145,102 @@ class Plot(PlotextPlot):
 class ReturnsPlot(Plot):
     """Training returns per episode, their moving average, and the evaluation points."""
 
-    def draw(self, returns: Sequence[tuple[int, float]], evals: Sequence[tuple[int, float, float]]) -> None:
-        plt = self.plt
+    def draw(self, returns: Sequence[tuple[int, float]], evals: Sequence[tuple[int, float, float]],
+             view: View | None = None) -> None:
+        plt, view = self.plt, view or View()
         plt.clear_data()
-        plt.title("returns: episodes •, average of 10, evals o")
+        latest = max([r[0] for r in returns[-1:]] + [e[0] for e in evals[-1:]], default=0)
+        returns, evals = in_window(returns, view, latest), in_window(evals, view, latest)
+        series = 1 + (view.smoothing > 1) + bool(evals)
+        legend = self.legend_fits(series)
+        avg = f"avg {view.smoothing}" if view.smoothing > 1 else ""
+        last = f" last {compact(returns[-1][1])}" if returns else ""
+        last_eval = f" eval {compact(evals[-1][1])}" if evals else ""
+        named = f"returns: episodes •{', ' + avg + ' line' if avg else ''}, evals o"
+        self.fit_title(f"returns{', ' + avg if avg else ''}{last}{last_eval}" if legend else f"{named}{last}",
+                       named, "returns")
         xs, ys = [], []
         if returns:
             steps, values = zip(*returns, strict=True)
-            plt.scatter(steps, values, marker="•" if self.app.no_color else "dot", label="episode")
-            (avg,) = self.markers("*")
-            plt.plot(steps, moving_average(np.asarray(values), 10).tolist(), marker=avg, label="avg 10")
+            plt.scatter(steps, values, marker="•" if self.app.no_color else "dot", label="episode" if legend else None)
+            if view.smoothing > 1:
+                (line,) = self.markers("*")
+                plt.plot(steps, smoothed(values, view), marker=line, label=avg if legend else None)
             xs, ys = list(steps), list(values)
         if evals:
-            plt.scatter([e[0] for e in evals], [e[1] for e in evals], marker="o", label="eval")
+            plt.scatter([e[0] for e in evals], [e[1] for e in evals], marker="o", label="eval" if legend else None)
             xs, ys = xs + [e[0] for e in evals], ys + [e[1] for e in evals]
-        self.ticks(xs, ys)
+        self.ticks(xs, ys, legend_rows=series if legend and xs else 0)
+        curve = smoothed([r[1] for r in returns], view) if returns else []
+        self.last_draw = {"title": self.title, "xs": xs, "curve": curve}
         self.refresh()
 
 
 class LossPlot(Plot):
     """Critic loss (eq. 2) and actor loss (eq. 4, right axis ⅃) over updates."""
 
-    def draw(self, updates: Sequence[dict]) -> None:
-        plt = self.plt
+    def draw(self, updates: Sequence[dict], view: View | None = None) -> None:
+        plt, view = self.plt, view or View()
         plt.clear_data()
-        plt.title("loss: critic eq.2 (L) | actor eq.4 (⅃)")
         rows = [u for u in updates if u.get("critic_loss") is not None]
+        rows = [u for _, u in in_window([(u["step"], u) for u in rows], view, rows[-1]["step"] if rows else 0)]
+        actor = [(u["step"], u["actor_loss"]) for u in rows if u.get("actor_loss") is not None]
+        legend = self.legend_fits(1 + bool(actor))
+        readout = ""
+        if rows:
+            readout = f" {compact(rows[-1]['critic_loss'])}" + (f" | {compact(actor[-1][1])}" if actor else "")
+        self.fit_title(f"loss: critic eq.2 (L) | actor eq.4 (⅃){readout}", f"loss critic (L) | actor (⅃){readout}",
+                       "loss: critic eq.2 (L) | actor eq.4 (⅃)", "loss critic L | actor ⅃")
         if rows:
             steps = [u["step"] for u in rows]
             critic_marker, actor_marker = self.markers("c", "a")
-            critic = [u["critic_loss"] for u in rows]
-            plt.plot(steps, critic, marker=critic_marker, label="critic")
-            actor = [(u["step"], u["actor_loss"]) for u in rows if u.get("actor_loss") is not None]
+            critic = smoothed([u["critic_loss"] for u in rows], view)
+            plt.plot(steps, critic, marker=critic_marker, label="critic" if legend else None)
             if actor:
                 a_steps, a_values = zip(*actor, strict=True)
-                plt.plot(a_steps, a_values, marker=actor_marker, label="actor", yside="right")
-                self.ticks([], a_values, yside="right")
-            self.ticks(steps, critic)
+                plt.plot(a_steps, smoothed(a_values, view), marker=actor_marker, label="actor" if legend else None,
+                         yside="right")
+                self.ticks([], smoothed(a_values, view), yside="right", legend_rows=2 if legend else 0)
+            self.ticks(steps, critic, legend_rows=(1 + bool(actor)) if legend else 0)
+            self.last_draw = {"title": self.title, "xs": steps, "curve": critic}
         self.refresh()
 
 
 class QPlot(Plot):
-    """Mean Q1 and Q2 on the update's batch, and their gap (right axis ⅃)."""
+    """Mean Q1 and Q2 on the update's batch, and the gap between the two means, |mean Q1 - mean Q2| (right
+    axis ⅃)."""
 
-    def draw(self, updates: Sequence[dict]) -> None:
-        plt = self.plt
+    def draw(self, updates: Sequence[dict], view: View | None = None) -> None:
+        plt, view = self.plt, view or View()
         plt.clear_data()
         rows = [u for u in updates if u.get("q1_mean") is not None]
+        rows = [u for _, u in in_window([(u["step"], u) for u in rows], view, rows[-1]["step"] if rows else 0)]
         twin = bool(rows) and rows[-1].get("q2_mean") is not None
-        plt.title("mean Q1, Q2 (L) | gap |Q1-Q2| (⅃)" if twin or not rows else "mean Q on the batch")
+        legend = self.legend_fits(3 if twin else 1)
+        readout = ""
+        if rows:
+            last = rows[-1]
+            readout = f" {compact(last['q1_mean'])}" + (f", {compact(last['q2_mean'])} | {compact(last['q_gap'])}"
+                                                         if twin else "")
+        if twin or not rows:
+            self.fit_title(f"mean Q1, Q2 (L) | gap of means (⅃){readout}", f"Q1, Q2 (L) | gap (⅃){readout}",
+                           "mean Q1, Q2 (L) | gap of means (⅃)", "Q1 Q2 L | gap ⅃")
+        else:
+            self.fit_title(f"mean Q on the batch{readout}", "mean Q on the batch", "mean Q")
         if rows:
             steps = [u["step"] for u in rows]
             m1, m2, mg = self.markers("1", "2", "g")
-            q1 = [u["q1_mean"] for u in rows]
-            plt.plot(steps, q1, marker=m1, label="Q1" if twin else "Q")
+            q1 = smoothed([u["q1_mean"] for u in rows], view)
+            plt.plot(steps, q1, marker=m1, label=("Q1" if twin else "Q") if legend else None)
             values = list(q1)
             if twin:
-                q2 = [u["q2_mean"] for u in rows]
-                plt.plot(steps, q2, marker=m2, label="Q2")
-                gap = [u["q_gap"] for u in rows]
-                plt.plot(steps, gap, marker=mg, label="gap", yside="right")
-                self.ticks([], gap, yside="right")
+                q2 = smoothed([u["q2_mean"] for u in rows], view)
+                plt.plot(steps, q2, marker=m2, label="Q2" if legend else None)
+                gap = smoothed([u["q_gap"] for u in rows], view)
+                plt.plot(steps, gap, marker=mg, label="gap" if legend else None, yside="right")
+                self.ticks([], gap, yside="right", legend_rows=3 if legend else 0)
                 values += q2
-            self.ticks(steps, values)
+            self.ticks(steps, values, legend_rows=(3 if twin else 1) if legend else 0)
         self.refresh()
 
 
@@ -189,16 +279,23 @@ class RankPlot(Plot):
             return
         p = rank_probabilities(size, alpha)
         top = max(1, size // 100)
-        plt.title(f"P(rank) eq.12: top 1% {100 * p[:top].sum():.0f}%")
+        legend = self.legend_fits(2)
+        self.fit_title(f"P(rank) eq.12: top 1% {100 * p[:top].sum():.0f}%" + ("" if legend else ", batch x"),
+                       f"P(rank) eq.12, top 1% {100 * p[:top].sum():.0f}%", "P(rank) eq.12")
         k = np.unique(np.geomspace(1, size, num=min(size, 200)).astype(int))
         (line,) = self.markers("-")
-        plt.plot(np.log10(k).tolist(), np.log10(p[k - 1]).tolist(), marker=line, label="P(rank)")
+        plt.plot(np.log10(k).tolist(), np.log10(p[k - 1]).tolist(), marker=line, label="P(rank)" if legend else None)
         drawn = np.asarray(ranks)
-        plt.scatter(np.log10(drawn).tolist(), np.log10(p[drawn - 1]).tolist(), marker="x", label="batch")
+        plt.scatter(np.log10(drawn).tolist(), np.log10(p[drawn - 1]).tolist(), marker="x",
+                    label="batch" if legend else None)
         plt.xlabel("log10 rank")
+        plt.ylabel("log10 P")
         self.ticks(np.log10(k).tolist(), [])
-        top, bottom = math.floor(np.log10(p[0]) * 2) / 2, math.ceil(np.log10(p[-1]) * 2) / 2
+        high, low = float(np.log10(p[0])), float(np.log10(p[-1]))
+        top, bottom = math.floor(high * 2) / 2, math.ceil(low * 2) / 2
         plt.yticks([bottom, top], [compact(bottom), compact(top)])  # two labels: they never collide
+        if legend:  # the legend's two rows above the curve
+            plt.ylim(low, high + (high - low) * 2 / max(1, self.rows() - 2))
         self.refresh()
 
 
@@ -226,8 +323,9 @@ class WeightsPlot(Plot):
 
 
 class BufferStrip(Static):
-    """The buffer's slots left to right, each column the mean priority rank of its slots
-    (taller = higher priority); markers for the write position and the last batch."""
+    """The buffer's slots left to right, each column the mean priority rank of its slots (rank-based replay)
+    or their mean age (uniform replay), taller = higher priority or newer; markers for the write position
+    and the last batch."""
 
     _args: tuple | None = None
 
@@ -243,18 +341,22 @@ class BufferStrip(Static):
         width = self.size.width - 2
         text = Text(no_wrap=True, overflow="ellipsis")
         text.append(f"slots 1-{capacity:,} ({capacity / width:.0f}/col): ", style="bold")
-        text.append("tall=high p ")
+        text.append("tall=high p " if priorities is not None else "tall=new ")
         text.append("^", style="bold red")
         text.append("=batch ")
         text.append("W", style="bold green")
         text.append("=next write\n")
         columns = np.minimum((np.arange(capacity) * width) // max(1, capacity), width - 1)
-        if priorities is not None and size > 0:
-            ranks = np.empty(size)
-            ranks[np.argsort(-priorities, kind="stable")] = np.arange(size)
+        if size > 0:
+            if priorities is not None:  # 1 = the highest priority
+                ranks = np.empty(size)
+                ranks[np.argsort(-priorities, kind="stable")] = np.arange(size)
+                height = 1.0 - ranks / max(1, size - 1)
+            else:  # 1 = the newest transition (the ring's age: steps since it was written)
+                age = (pos - 1 - np.arange(size)) % capacity
+                height = 1.0 - age / max(1, size - 1)
             level = np.full(width, -1.0)
-            quantile = 1.0 - ranks / max(1, size - 1)  # 1 = highest priority
-            sums = np.bincount(columns[:size], weights=quantile, minlength=width)
+            sums = np.bincount(columns[:size], weights=height, minlength=width)
             counts = np.bincount(columns[:size], minlength=width)
             level[counts > 0] = sums[counts > 0] / counts[counts > 0]
             for value in level:
@@ -265,8 +367,7 @@ class BufferStrip(Static):
                     red, blue = int(60 + 195 * value), int(60 + 195 * (1 - value))
                     text.append(LEVELS[i], style=f"rgb({red},90,{blue})")
         else:
-            filled = np.bincount(columns[:size], minlength=width) > 0
-            text.append("".join("█" if f else "·" for f in filled), style="cyan")
+            text.append("·" * width, style="dim")
         marks = [" "] * width
         if last is not None:
             for c in np.unique(columns[np.asarray(last) % capacity]):
@@ -278,15 +379,9 @@ class BufferStrip(Static):
         self.update(text)
 
 
-#: the step table's columns: (trace key, header with the equation number)
-STEP_COLUMNS = [
-    ("indices", "slot"), ("ranks", "rank"), ("probabilities", "P 12"), ("weights", "W 13"),
-    ("reward", "r"), ("y1", "y1 8"), ("y2", "y2 9"), ("y", "y 11"), ("q1", "Q1"), ("q2", "Q2"),
-    ("delta", "δ 10"), ("priority", "p 14"),
-]
-
-
 def cell(trace: dict, key: str, i: int) -> str:
+    """One number of the step table, compact: slots and ranks whole, P(j) as ``4.2e-2``, the rest in at most
+    5 characters."""
     column = trace.get(key)
     if column is None:
         return "-"
@@ -297,66 +392,54 @@ def cell(trace: dict, key: str, i: int) -> str:
     return compact(float(column[i]))
 
 
-#: display width of each step column: slot and rank up to 5 digits, P(j) 6, other numbers 5 (+1 space)
+#: display width of a step column: slot and rank up to 5 digits, P(j) 6, other numbers 5 (+1 space)
 STEP_WIDTHS = {"indices": 6, "ranks": 6, "probabilities": 7}
 
-#: what a column computes in algorithms other than dnper (the paper's equation numbers are DNPER-DDPG's):
-#: one critic has the single target of eq. 3 and the TD error of eq. 7; PER-DDPG's priority is |delta| + eps
-STEP_HEADERS = {
-    "ddpg": {"y1": "y 3", "y": "y", "delta": "δ 7", "priority": "p"},
-    "per-ddpg": {"y1": "y 3", "y": "y", "delta": "δ 7", "priority": "p |δ|"},
-    "td3": {"delta": "δ", "priority": "p"},
-}
+
+def column_width(column: Column) -> int:
+    return max(STEP_WIDTHS.get(column.key, 6), len(column.header) + 1)
 
 
-def step_headers(algo: str) -> list[str]:
-    """The Step table's column headers for ``algo`` (dnper's equation numbers where they apply)."""
-    changes = STEP_HEADERS.get(algo, {})
-    return [changes.get(key, header) for key, header in STEP_COLUMNS]
-
-
-def row_detail_labels(algo: str) -> dict[str, str]:
-    """The equation each number of the row detail comes from, for ``algo``."""
-    if algo in ("ddpg", "per-ddpg"):
-        return {"y": "(eq.3)", "delta": "(|y - Q|, eq.7)",
-                "priority": "(|δ| + ε, PER's priority)" if algo == "per-ddpg" else "(not used: uniform replay)"}
-    if algo == "td3":
-        return {"y": "(eq.8,9 -> y eq.11)", "delta": "(not used: uniform replay)", "priority": "(not used)"}
-    return {"y": "(eq.8,9 -> y eq.11)", "delta": "(eq.10)", "priority": "(eq.14)"}
+def shown_columns(spec: AlgoSpec, width: int) -> list[Column]:
+    """The algorithm's step columns (`dnper_edu.trace.step_columns`) that fit in ``width``: every one where
+    there is room, else without the wide ones (Q', γ(1-d): the row detail below the table shows them)."""
+    every = step_columns(spec)
+    if sum(column_width(c) for c in every) <= width:
+        return every
+    return [c for c in every if not c.wide]
 
 
 class StepTable(DataTable):
-    """One row per sample of the traced update, every number from the library's trace; slot and
-    rank stay pinned on the left, compact numbers fit every column in 80 columns. A new update keeps
-    the cursor and the scroll position where they were."""
+    """One row per sample of the traced update, every number from the library's trace, in the columns the
+    algorithm has; slot and rank stay pinned on the left. A new update keeps the cursor and the scroll
+    position where they were."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__(cell_padding=0, fixed_columns=2, **kwargs)
         self._shown: dict | None = None
         self._order: np.ndarray | None = None
-        self._algo = "dnper"
+        self.shown: list[Column] = []
 
     def on_mount(self) -> None:
         self.cursor_type = "row"
         self.zebra_stripes = True
-        for key, header in STEP_COLUMNS:
-            self.add_column(header, key=header, width=STEP_WIDTHS.get(key, 6))
 
-    def show(self, trace: dict) -> None:
-        if self._shown is trace:
+    def show(self, trace: dict, spec: AlgoSpec, width: int) -> None:
+        columns = shown_columns(spec, width)
+        if self._shown is trace and columns == self.shown:
             return
         row, scroll = self.cursor_row, self.scroll_y
-        algo = str(trace.get("algo", "dnper"))
-        if algo != self._algo:  # headers that say what this algorithm computes
-            for (_, key_header), label in zip(STEP_COLUMNS, step_headers(algo), strict=True):
-                self.columns[ColumnKey(key_header)].label = Text(label)
-            self._algo = algo
-            self.refresh()
-        self.clear()
+        if columns != self.shown:  # another algorithm, or another width: other columns
+            self.clear(columns=True)
+            for c in columns:
+                self.add_column(c.header, key=c.key, width=column_width(c))
+            self.shown = columns
+        else:
+            self.clear()
         n = len(trace["indices"])
         self._order = np.arange(n) if trace.get("ranks") is None else np.argsort(trace["ranks"], kind="stable")
         for i in self._order:
-            self.add_row(*[cell(trace, key, int(i)) for key, _ in STEP_COLUMNS])
+            self.add_row(*[cell(trace, c.key, int(i)) for c in columns])
         self._shown = trace
         if n:
             self.move_cursor(row=min(row, n - 1), animate=False, scroll=False)
@@ -370,23 +453,19 @@ class StepTable(DataTable):
 
 
 class RowDetail(Static):
-    """Every number of the selected row, with the equation that computed it."""
+    """The selected row's targets redone with its numbers: eq. 8 and 9 (eq. 3 for one critic), the target
+    actions they were evaluated at, and whether the slot was drawn twice."""
 
     def show(self, trace: dict, i: int | None) -> None:
         if i is None:
             self.update("")
             return
         text = Text(no_wrap=False)
-        get = {key: cell(trace, key, i) for key, _ in STEP_COLUMNS}
-        text.append(f"slot {get['indices']} rank {get['ranks']}: ", style="bold")
-        text.append(f"P(j) {get['probabilities']} (eq.12), W {get['weights']} (eq.13), r {get['reward']}; ")
-        eq = row_detail_labels(str(trace.get("algo", "dnper")))
-        if get["y2"] == "-":  # one critic: its target is eq. 3's
-            text.append(f"y {get['y1']} {eq['y']}; Q {get['q1']}; ")
-        else:
-            text.append(f"y1 {get['y1']} y2 {get['y2']} -> y {get['y']} {eq['y']}; Q1 {get['q1']} Q2 {get['q2']}; ")
-        text.append(f"δ {get['delta']} {eq['delta']}; p {get['priority']} {eq['priority']}")
-        if trace.get("indices") is not None and int((trace["indices"] == trace["indices"][i]).sum()) > 1:
-            text.append("  this slot is in the batch more than once: each copy has its own target noise",
-                        style="dim")
+        *targets, actions = target_arithmetic(trace, i)
+        rank = f" rank {cell(trace, 'ranks', i)}" if trace.get("ranks") is not None else ""
+        text.append(f"slot {cell(trace, 'indices', i)}{rank}: ", style="bold")
+        text.append(actions + "\n")
+        text.append("\n".join(targets), style="cyan")
+        if int((trace["indices"] == trace["indices"][i]).sum()) > 1:
+            text.append("\nthis slot is in the batch twice: each copy has its own target noise", style="dim")
         self.update(text)
