@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from dnper_edu.config import Config
-from dnper_edu.course.stepper import COLUMNS, Stepper, table_html, trace_rows
+from dnper_edu.course.stepper import Stepper, table_html, trace_rows
 from dnper_edu.replay import rank_probabilities
 
 
@@ -34,16 +34,23 @@ def test_one_update_button_runs_exactly_one_update(stepper):
 def test_the_table_is_the_trace(stepper):
     stepper.step(3)
     trace = stepper.trace
-    rows = trace_rows(trace, stepper.written)
-    headers = [h for _, h in COLUMNS]
+    rows = trace_rows(trace, stepper.columns, stepper.written)
+    headers = [c.header for c in stepper.columns]
     assert len(rows) == len(trace["indices"]) == 16
     for i, row in enumerate(rows):
         assert row[headers.index("slot")] == str(trace["indices"][i])
-        assert float(row[headers.index("y eq.11")]) == pytest.approx(trace["y"][i], rel=1e-4, abs=1e-4)
-        assert float(row[headers.index("p eq.14")]) == pytest.approx(trace["priority"][i], rel=1e-3, abs=1e-4)
-        assert float(row[headers.index("P(j) eq.12")]) == pytest.approx(trace["probabilities"][i], rel=1e-3)
+        assert float(row[headers.index("y 11")]) == pytest.approx(trace["y"][i], rel=1e-4, abs=1e-4)
+        assert float(row[headers.index("p 14")]) == pytest.approx(trace["priority"][i], rel=1e-3, abs=1e-4)
+        assert float(row[headers.index("P 12")]) == pytest.approx(trace["probabilities"][i], rel=1e-3)
+        # eq. 8 and 9 can be redone from the row: y_i = r + gamma (1 - d) Q'_i
+        r, discount = float(row[headers.index("r")]), float(row[headers.index("γ(1-d)")])
+        for k in (1, 2):
+            q_next = float(row[headers.index(f"Q{k}'")])
+            assert float(row[headers.index(f"y{k} {7 + k}")]) == pytest.approx(r + discount * q_next, rel=1e-3,
+                                                                               abs=1e-3)
     html = stepper.table.value
-    assert html == table_html(trace, stepper.written, stepper.row.value) and str(trace["indices"][0]) in html
+    assert html == table_html(trace, stepper.columns, stepper.written, stepper.row.value)
+    assert str(trace["indices"][0]) in html
     # the priority written back for a slot drawn once is its p; for a slot drawn twice, the mean of its copies
     for slot in np.unique(trace["indices"]):
         copies = trace["priority"][trace["indices"] == slot]
@@ -83,20 +90,26 @@ def test_the_sample_path_and_figure(stepper):
     stepper.row.value = 5
     text = stepper.path.value
     assert "u = " in text and f"rank {stepper.trace['ranks'][5]}" in text and "segment 5" in text
+    assert "y1 = r + γ(1-d)·Q1' = " in text and "y2 = r + γ(1-d)·Q2' = " in text
+    assert "a1' = " in text and "a2' = " in text
     assert stepper.figure.value[:4] == b"\x89PNG"
 
 
 @pytest.mark.parametrize("algo", ["ddpg", "per-ddpg", "td3"])
-def test_every_algorithm_steps_and_says_what_does_not_apply(algo):
+def test_every_algorithm_steps_and_shows_only_its_own_columns(algo):
     s = Stepper(tiny(algo=algo))
     try:
         s.step(2)
-        rows = trace_rows(s.trace, s.written)
-        headers = [h for _, h in COLUMNS]
+        headers = [c.header for c in s.columns]
+        rows = trace_rows(s.trace, s.columns, s.written)
+        assert "-" not in rows[0]  # every column shown is one the algorithm computes
+        assert ("rank" in headers) == (algo == "per-ddpg") and ("p 14" not in headers)
         if algo in ("ddpg", "td3"):
-            assert rows[0][headers.index("rank")] == "-" and rows[0][headers.index("p eq.14")] == "-"
             assert "uniform replay" in s.path.value
         if algo in ("ddpg", "per-ddpg"):
-            assert rows[0][headers.index("y2 eq.9")] == "-" and rows[0][headers.index("Q2")] == "-"
+            assert "y 3" in headers and "|δ| 7" in headers and "y2 9" not in headers and "Q2" not in headers
+            assert "y = r + γ(1-d)·Q' = " in s.path.value
+        else:
+            assert "y1 8" in headers and "y 11" in headers
     finally:
         s.close()

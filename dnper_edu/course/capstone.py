@@ -4,15 +4,18 @@ You write, in this order,
 
 1. a rank-based replay buffer (`check_replay`): ring storage, new transitions at the maximum
    priority, the stratified draw of eq. 12, the weights of eq. 13, priorities written back;
-2. the targets of eq. 8, 9 and 11 with independent target noise (`check_targets`);
+2. the targets of eq. 8, 9 and 11 with independent, clipped target noise (`check_targets`);
 3. one whole update (`check_update`): critic loss with IS weights (eq. 2), the priorities of eq. 10
-   and 14, the actor loss on $\min(Q_1, Q_2)$ (eq. 4), the soft updates (eq. 5, 6);
-4. then train your agent on Pendulum-v1 (`train_from_scratch`) and compare it with the library's.
+   and 14, the actor loss on $\min(Q_1, Q_2)$ (eq. 4), the soft updates (eq. 5, 6), three updates in a
+   row on your own buffer;
+4. the training loop (`check_loop`): warm-up, exploration, what to store, episode ends, noise resets,
+   when to update, evaluation; then `train_from_scratch` trains your whole agent (your buffer, your
+   update, your loop) on Pendulum-v1, next to the library's.
 
 Each check builds the library's object and yours from the same buffer contents, the same generator
 state and the same network weights, runs both, and compares every intermediate in the order they
 are computed: it names the *first* number that differs, where, and by how much. The solutions are
-at the end of this module (`SolutionRankReplay`, `solution_targets`, `solution_update`).
+at the end of this module (`SolutionRankReplay`, `solution_targets`, `solution_update`, `solution_loop`).
 
 What your code must match exactly (the library's choices, so that the numbers can agree):
 
@@ -25,7 +28,9 @@ What your code must match exactly (the library's choices, so that the numbers ca
   ``probabilities``, ``weights`` and the transitions' ``obs``, ``action``, ``reward``, ``next_obs``,
   ``terminated``;
 * ``update_priorities(indices, priorities)``: a slot drawn several times gets the mean of its copies;
-* the target noise of both critics is drawn at once, ``torch.randn(2, B, act_dim, generator=g)``.
+* the target noise of both critics is drawn at once, ``torch.randn(2, B, act_dim, generator=g)``;
+* the loop counts steps from 1, acts randomly for the first ``learning_starts`` steps, and updates once
+  after every step from step ``learning_starts`` on (the library's `dnper_edu.training.Trainer`).
 """
 
 from __future__ import annotations
@@ -40,9 +45,10 @@ import torch
 
 from ..algorithms import ALGORITHMS, Agent
 from ..config import Config
-from ..replay import SortedRankReplay
+from ..replay import SortedRankReplay, beta_by_step
 from ..seeding import numpy_generator
 from ..targets import clipped_target, target_actions, td_target
+from ..training import Trainer
 
 
 def _first_difference(pairs: list[tuple[str, Any, Any]], atol: float = 1e-5) -> str | None:
@@ -54,7 +60,7 @@ def _first_difference(pairs: list[tuple[str, Any, Any]], atol: float = 1e-5) -> 
         b = np.asarray(ref.detach() if isinstance(ref, torch.Tensor) else ref, dtype=np.float64)
         if a.shape != b.shape:
             return f"{name}: shape {a.shape}, the library's {b.shape}"
-        if not np.allclose(a, b, atol=atol, rtol=1e-5):
+        if not np.allclose(a, b, atol=atol, rtol=atol):
             i = int(np.argmax(np.abs(a - b)))
             where = f" at position {np.unravel_index(i, a.shape)}" if a.ndim else ""
             return (f"{name} differs first{where}: yours {a.flat[i]:.6g}, the library's {b.flat[i]:.6g} "
@@ -104,8 +110,8 @@ def check_replay(make_buffer: Callable[[int, int, int, float], Any], seed: int =
                 (f"batch {n}: ranks", b_mine.get("ranks"), b_ref.ranks),
                 (f"batch {n}: P(j) (eq. 12)", b_mine.get("probabilities"), b_ref.probabilities),
                 (f"batch {n}: W_j (eq. 13)", b_mine.get("weights"), b_ref.weights),
-                (f"batch {n}: rewards of the drawn slots", b_mine.get("reward"), b_ref.reward),
-                (f"batch {n}: next_obs of the drawn slots", b_mine.get("next_obs"), b_ref.next_obs),
+                *[(f"batch {n}: {field} of the drawn slots", b_mine.get(field), getattr(b_ref, field))
+                  for field in ("obs", "action", "reward", "next_obs", "terminated")],
             ])
             if problem:
                 return _verdict("replay buffer", problem)
@@ -126,8 +132,17 @@ def check_replay(make_buffer: Callable[[int, int, int, float], Any], seed: int =
 
 # -- 2. the targets -----------------------------------------------------------------------------
 def _agent(seed: int = 0) -> tuple[Agent, Config]:
-    config = Config(algo="dnper", hidden_sizes=(16, 16), batch_size=8, learning_starts=8, seed=seed)
-    return Agent(ALGORITHMS["dnper"], config, 3, np.array([-2.0]), np.array([2.0])), config
+    """A small agent whose numbers make every mistake visible: large target noise with a small clip (most
+    draws are clipped), target actions near the bounds (many leave them before clipping), and a large tau,
+    not 0.5 (a soft update done before the actor's step moves the target actor by tau times that step;
+    tau and 1 - tau swapped differ)."""
+    config = Config(algo="dnper", hidden_sizes=(16, 16), batch_size=8, learning_starts=8, seed=seed,
+                    target_noise=0.8, target_noise_clip=0.3, tau=0.4)
+    agent = Agent(ALGORITHMS["dnper"], config, 3, np.array([-2.0]), np.array([2.0]))
+    with torch.no_grad():
+        for actor in (agent.actor, agent.actor_target):
+            actor.net[-1].weight.mul_(8.0)  # tanh near +-1 for many states: mu'(s') near the bounds
+    return agent, config
 
 
 def _filled_buffer(config: Config, n: int = 40) -> SortedRankReplay:
@@ -182,86 +197,226 @@ def nets_of(agent: Agent) -> Nets:
 UPDATE_KEYS = ("y1", "y2", "y", "q1", "q2", "critic_loss", "delta", "priority", "actor_loss")
 
 
-def check_update(fn: Callable[[Nets, Any, Config, torch.Generator], dict[str, Any]]) -> bool:
+def check_update(fn: Callable[[Nets, Any, Config, torch.Generator], dict[str, Any]],
+                 make_buffer: Callable[[int, int, int, float], Any] | None = None, updates: int = 3) -> bool:
     """``fn(nets, batch, config, generator)`` performs one DNPER-DDPG update in place and returns the
     numbers it computed: ``y1``, ``y2``, ``y``, ``q1``, ``q2``, ``critic_loss``, ``delta``, ``priority``,
-    ``actor_loss``. It is compared with `dnper_edu.algorithms.Agent.update` from the same state, number
-    by number and then weight by weight."""
+    ``actor_loss``. ``updates`` updates in a row run on your buffer (``make_buffer``, your step 1; the
+    solution's if ``None``) and on the library's `dnper_edu.algorithms.Agent.update` from the same state;
+    after each, every number, every weight of the four networks and every stored priority are compared
+    (a gradient left over from the update before shows in the second)."""
     agent, cfg = _agent(seed=1)
-    buffer = _filled_buffer(cfg, 48)
+    warm = _filled_buffer(cfg, 48)
     for _ in range(3):  # a few real updates first: the optimisers have state, the targets lag
-        agent.update(buffer, 0.6)
+        agent.update(warm, 0.6)
     # the two critics must disagree in both directions on the batch, or an actor trained on Q1 alone
     # could not be told from one trained on min(Q1, Q2): centre Q2 on Q1 through its last bias
-    probe = copy.deepcopy(buffer).sample(cfg.batch_size, 0.6)
+    probe = warm.sample(cfg.batch_size, 0.6)
     with torch.no_grad():
         q_pi = agent.critics(probe.obs, agent.actor(probe.obs))
         agent.critics.layers[-1].bias[1] += (q_pi[0] - q_pi[1]).median()
         q_pi = agent.critics(probe.obs, agent.actor(probe.obs))
     assert (q_pi[0] < q_pi[1]).any() and (q_pi[0] > q_pi[1]).any(), "the check's critics must disagree both ways"
-    ref_agent, ref_buffer = copy.deepcopy(agent), copy.deepcopy(buffer)
-    my_agent, my_buffer = copy.deepcopy(agent), copy.deepcopy(buffer)
-    ref_agent.textbook = True
-    trace = ref_agent.update(ref_buffer, 0.6, trace=True)["trace"]
-    batch = my_buffer.sample(cfg.batch_size, 0.6)
+    ref_agent, my_agent = copy.deepcopy(agent), copy.deepcopy(agent)
+    seed = cfg.seed + 11
+    ref_buffer = _filled_buffer(cfg, 48)
     try:
-        mine = fn(nets_of(my_agent), batch, cfg, my_agent.generator)
+        mine = (make_buffer or SolutionRankReplay)(64, 3, 1, cfg.alpha)
+        for i in range(48):
+            mine.add(*_transition(i))
     except NotImplementedError:
-        print("not done yet: the update (the stub still raises NotImplementedError)")
+        print("not done yet: the update needs your buffer of step 1 (it still raises NotImplementedError)")
         return False
-    if not isinstance(mine, dict):
-        return _verdict("update", "return a dict of the numbers you computed: " + ", ".join(UPDATE_KEYS))
-    pairs = [(f"{key}", mine.get(key), trace[key]) for key in UPDATE_KEYS]
-    for part in ("critics", "actor", "critics_target", "actor_target"):
-        mine_p = dict(getattr(my_agent, part).named_parameters())
-        for name, p in getattr(ref_agent, part).named_parameters():
-            pairs.append((f"{part}.{name} after the update", mine_p[name], p))
-    return _verdict("one update (eq. 2, 4, 5-6, 8-14)", _first_difference(pairs))
+    rng = np.random.default_rng(seed)  # advances exactly like the library buffer's own generator
+    for k in range(1, updates + 1):
+        beta = 0.5 + 0.1 * k
+        trace = ref_agent.update(ref_buffer, beta, trace=True)["trace"]
+        batch = _as_batch(mine.sample(cfg.batch_size, beta, rng))
+        if not np.array_equal(batch.indices, trace["indices"]):
+            return _verdict("update", f"update {k}: your buffer drew other slots than the library's: make "
+                                      "check_replay pass first")
+        try:
+            out = fn(nets_of(my_agent), batch, cfg, my_agent.generator)
+        except NotImplementedError:
+            print("not done yet: the update (the stub still raises NotImplementedError)")
+            return False
+        if not isinstance(out, dict):
+            return _verdict("update", "return a dict of the numbers you computed: " + ", ".join(UPDATE_KEYS))
+        mine.update_priorities(np.asarray(batch.indices), np.asarray(_numbers(out.get("priority")),
+                                                                      dtype=np.float64))
+        pairs = [(f"update {k}: {key}", out.get(key), trace[key]) for key in UPDATE_KEYS]
+        for part in ("critics", "actor", "critics_target", "actor_target"):
+            mine_p = dict(getattr(my_agent, part).named_parameters())
+            for name, p in getattr(ref_agent, part).named_parameters():
+                pairs.append((f"update {k}: {part}.{name} after the update", mine_p[name], p))
+        pairs.append((f"update {k}: the buffer's priorities after the write-back",
+                      np.asarray(mine.priority)[: ref_buffer.size], ref_buffer.priority[: ref_buffer.size]))
+        problem = _first_difference(pairs, atol=1e-6)
+        if problem:
+            return _verdict(f"{updates} updates in a row (eq. 2, 4, 5-6, 8-14)", problem)
+    return _verdict(f"{updates} updates in a row (eq. 2, 4, 5-6, 8-14)", None)
 
 
-# -- 4. train it ----------------------------------------------------------------------------------
+def _numbers(x: Any) -> Any:
+    return x.detach().numpy() if isinstance(x, torch.Tensor) else x
+
+
+# -- 4. the training loop ------------------------------------------------------------------------
+@dataclass
+class LoopKit:
+    """What a training loop works with: the library's pieces, seeded as `dnper_edu.training.Trainer` seeds
+    them, so that your loop and the library's can take the same steps."""
+
+    env: Any
+    """The training environment (``reset(seed=...)``, ``step(action)``)."""
+    eval_env: Any
+    """A second environment, for evaluations."""
+    agent: Agent
+    """``agent.act(obs, noise)``: eq. 1, with noise in units of the action half-range; ``agent.act(obs)``: no noise."""
+    buffer: Any
+    """Where transitions go: ``buffer.add(obs, action, reward, next_obs, terminated)``."""
+    noise: Any
+    """The exploration noise process: ``noise()`` is the next value, ``noise.reset()`` restarts it."""
+    warmup: np.random.Generator
+    """The random actions of the warm-up: ``warmup.uniform(low, high)``."""
+    low: np.ndarray
+    high: np.ndarray
+    """The action bounds."""
+    update: Callable[[int], None]
+    """One update, after environment step ``step`` (its beta follows the step)."""
+    episode_seed: Callable[[int], int]
+    """The reset seed of training episode ``k`` (0-based)."""
+    evaluation_seed: Callable[[int], int]
+    """The reset seed of evaluation episode ``i`` (0-based; the same for every evaluation)."""
+    config: Config
+    """``total_steps``, ``learning_starts``, ``eval_every``, ``eval_episodes``, ..."""
+
+
+def _beta(config: Config, step: int) -> float:
+    """$\beta$ of eq. 13 after step ``step``, annealed as the Trainer anneals it."""
+    return beta_by_step(step, config.beta_steps or config.total_steps, config.beta0)
+
+
+def _kit(trainer: Trainer, buffer: Any, update: Callable[[int], None]) -> LoopKit:
+    from ..evaluation import evaluation_seed
+    from ..training import episode_seed
+
+    seed = trainer.config.seed
+    return LoopKit(trainer.env, trainer.eval_env, trainer.agent, buffer, trainer.noise, trainer.rng,
+                   trainer.info.action_low, trainer.info.action_high, update,
+                   lambda k: episode_seed(seed, k), lambda i: evaluation_seed(seed, i), trainer.config)
+
+
+class _Recorder:
+    """What a loop did, step by step: every transition stored (through the buffer's ``add``) and how many
+    updates ran after each step."""
+
+    def __init__(self, buffer: Any) -> None:
+        self._add, self.stored = buffer.add, []  # (the buffer's own add, even if replaced by this one)
+        self.updates: dict[int, int] = {}
+
+    def add(self, obs, action, reward, next_obs, terminated) -> Any:
+        self.stored.append((np.array(obs, np.float32), np.array(action, np.float32), float(reward),
+                            np.array(next_obs, np.float32), bool(terminated)))
+        return self._add(obs, action, reward, next_obs, terminated)
+
+    def updated(self) -> None:
+        step = len(self.stored)
+        self.updates[step] = self.updates.get(step, 0) + 1
+
+
+LOOP_CONFIG = {"total_steps": 450, "learning_starts": 100, "batch_size": 16, "hidden_sizes": (16, 16),
+               "eval_every": 150, "eval_episodes": 2, "checkpoint_every": 0}
+_FIELDS = ("obs", "action", "reward", "next_obs", "terminated")
+_WHY = {"action": " (the warm-up's random actions? the noise, its resets, or noise drawn elsewhere?)",
+        "terminated": " (a time limit is not a terminal state)", "obs": " (each episode starts from its own seed)"}
+
+
+def _first_step_apart(mine: _Recorder, ref: _Recorder, my_out: dict, ref_out: dict, learning_starts: int) -> str | None:
+    """Step by step, in the order things happen within a step (store, update, evaluate, end the episode):
+    the first thing your loop did otherwise than the library's."""
+    my_evals, ref_evals = dict(my_out["evaluations"]), dict(ref_out["evaluations"])
+    my_ends, ref_ends = dict(my_out["episodes"]), dict(ref_out["episodes"])
+    for step in range(1, max(len(mine.stored), len(ref.stored)) + 1):
+        if step > len(mine.stored) or step > len(ref.stored):
+            return f"you stored {len(mine.stored)} transitions, the library {len(ref.stored)}"
+        for name, x, y in zip(_FIELDS, mine.stored[step - 1], ref.stored[step - 1], strict=True):
+            if not np.array_equal(np.asarray(x), np.asarray(y)):
+                return f"step {step}: the stored {name} differs: yours {x}, the library's {y}{_WHY.get(name, '')}"
+        a, b = mine.updates.get(step, 0), ref.updates.get(step, 0)
+        if a != b:
+            return (f"step {step}: {a} updates after it, the library {b} (one after every step from step "
+                    f"{learning_starts} on)")
+        if (step in my_evals) != (step in ref_evals):
+            return f"step {step}: {'you evaluated' if step in my_evals else 'the library evaluated'} here, " \
+                   "the other did not (every eval_every steps, and at the end)"
+        if step in my_evals and my_evals[step] != ref_evals[step]:
+            return (f"step {step}: the evaluation gave {my_evals[step]:.6g}, the library's {ref_evals[step]:.6g} "
+                    "(an evaluation has no noise, and its episodes their own start states)")
+        if (step in my_ends) != (step in ref_ends):
+            return f"step {step}: {'your' if step in my_ends else 'the library'} episode ended here, the other's not"
+        if step in my_ends and abs(my_ends[step] - ref_ends[step]) > 1e-9:
+            return f"step {step}: the episode's return is {my_ends[step]:.6g}, the library's {ref_ends[step]:.6g}"
+    return None
+
+
+def check_loop(loop: Callable[[LoopKit], dict[str, Any]], seed: int = 2) -> bool:
+    """``loop(kit)`` trains for ``kit.config.total_steps`` steps and returns ``{"episodes": [(step, return),
+    ...], "evaluations": [(step, mean return), ...]}``. It runs on a `LoopKit` built like the library's
+    `dnper_edu.training.Trainer`, beside the Trainer itself, for a few hundred steps over three Pendulum
+    episodes; step by step, the stored transitions, the updates, the evaluations and the episode ends are
+    compared, and the first difference is named."""
+    from ..events import EpisodeEnd, Evaluation
+    from ..training import torch_settings
+
+    config = Config(algo="dnper", seed=seed, **LOOP_CONFIG)
+    library, seen = Trainer(config), {"episodes": [], "evaluations": []}
+    library.observers.append(lambda e: seen["episodes"].append((e.step, e.ret)) if isinstance(e, EpisodeEnd)
+                             else seen["evaluations"].append((e.step, e.mean_return)) if isinstance(e, Evaluation)
+                             else None)
+    reference = _Recorder(library.buffer)
+    library.buffer.add = reference.add  # (recorded where the Trainer stores ...)
+    update = library.agent.update
+    library.agent.update = lambda *a, **k: (reference.updated(), update(*a, **k))[1]  # (... and updates)
+    library.run()
+    yours = Trainer(config)  # the same pieces, freshly built: the same state as the library's at its start
+    recorded = _Recorder(yours.buffer)
+
+    def one_update(step: int) -> None:
+        recorded.updated()
+        yours.agent.update(yours.buffer, _beta(yours.config, step))
+
+    try:
+        with torch_settings(config.threads):
+            out = loop(_kit(yours, recorded, one_update))
+    except NotImplementedError:
+        print("not done yet: the training loop (the stub still raises NotImplementedError)")
+        return False
+    if not isinstance(out, dict) or "episodes" not in out or "evaluations" not in out:
+        return _verdict("training loop", 'return {"episodes": [(step, return), ...], "evaluations": [...]}')
+    return _verdict("training loop (warm-up, exploration, storing, episode ends, updates, evaluation)",
+                    _first_step_apart(recorded, reference, out, seen, config.learning_starts))
+
+
 def train_from_scratch(make_buffer: Callable[[int, int, int, float], Any],
                        update: Callable[[Nets, Any, Config, torch.Generator], dict[str, Any]],
-                       config: Config) -> list[tuple[int, float]]:
-    """Train on ``config.env_id`` with your buffer and your update (the library's networks, noise and
-    environment); returns ``(step, episode return)`` for every episode. The loop is Table I of the paper,
-    written out plainly: read it."""
-    from ..envs import env_info, make_env
-    from ..noise import make_noise
-    from ..replay import beta_by_step
-    from ..seeding import episode_seed, seed_sequence, torch_generator
+                       loop: Callable[[LoopKit], dict[str, Any]], config: Config) -> dict[str, Any]:
+    """Train your whole agent on ``config.env_id``: your buffer, your update and your loop, with the
+    library's networks, noise and environments, at the library's speed (torch on ``config.threads``
+    threads, as `dnper_edu.training.Trainer` runs). Returns what your loop returns."""
+    from ..training import torch_settings
 
-    env = make_env(config.env_id)
-    info = env_info(config.env_id, env)
-    agent = Agent(ALGORITHMS["dnper"], config, info.obs_dim, info.action_low, info.action_high)
-    nets = nets_of(agent)
-    generator = torch_generator(config.seed, "target_noise")
-    buffer = make_buffer(config.buffer_size, info.obs_dim, info.act_dim, config.alpha)
-    noise = make_noise(config.noise, info.act_dim, config.noise_sigma, config.ou_theta, config.ou_dt,
-                       seed=seed_sequence(config.seed, "exploration"))
-    warmup, sampler = numpy_generator(config.seed, "warmup"), numpy_generator(config.seed, "replay")
-    returns: list[tuple[int, float]] = []
-    episode, obs, total = 0, env.reset(seed=episode_seed(config.seed, "episodes", 0))[0], 0.0
-    noise.reset()
-    for step in range(1, config.total_steps + 1):
-        if step <= config.learning_starts:
-            action = warmup.uniform(info.action_low, info.action_high).astype(np.float32)
-        else:
-            action = agent.act(obs, noise())  # eq. 1
-        next_obs, reward, terminated, truncated, _ = env.step(action)
-        buffer.add(obs, action, float(reward), next_obs, terminated)
-        obs, total = next_obs, total + float(reward)
-        if step > config.learning_starts:
-            beta = beta_by_step(step, config.total_steps, config.beta0)
-            batch = _as_batch(buffer.sample(config.batch_size, beta, sampler))
-            out = update(nets, batch, config, generator)
-            buffer.update_priorities(np.asarray(batch.indices), np.asarray(out["priority"], dtype=np.float64))
-        if terminated or truncated:
-            returns.append((step, total))
-            episode += 1
-            obs, total = env.reset(seed=episode_seed(config.seed, "episodes", episode))[0], 0.0
-            noise.reset()
-    return returns
+    shell = Trainer(config)  # the networks, environments, noise and generators, seeded as the library seeds them
+    buffer = make_buffer(config.buffer_size, shell.info.obs_dim, shell.info.act_dim, config.alpha)
+    nets, sampler = nets_of(shell.agent), numpy_generator(config.seed, "replay")
+
+    def one_update(step: int) -> None:
+        batch = _as_batch(buffer.sample(config.batch_size, _beta(shell.config, step), sampler))
+        out = update(nets, batch, config, shell.agent.generator)
+        buffer.update_priorities(np.asarray(batch.indices), np.asarray(_numbers(out["priority"]), dtype=np.float64))
+
+    with torch_settings(config.threads):
+        return loop(_kit(shell, buffer, one_update))
 
 
 @dataclass
@@ -371,7 +526,49 @@ def solution_update(nets: Nets, batch: Any, config: Config, generator: torch.Gen
             "delta": delta, "priority": priority, "actor_loss": loss_pi.item()}
 
 
+def solution_evaluate(kit: LoopKit) -> float:
+    """One evaluation: ``eval_episodes`` episodes of mu(s), no noise, each from its own evaluation seed."""
+    returns = []
+    for i in range(kit.config.eval_episodes):
+        obs, _ = kit.eval_env.reset(seed=kit.evaluation_seed(i))
+        done, total = False, 0.0
+        while not done:
+            obs, reward, terminated, truncated, _ = kit.eval_env.step(kit.agent.act(obs))  # no noise
+            total += float(reward)
+            done = terminated or truncated
+        returns.append(total)
+    return float(np.mean(returns))
+
+
+def solution_loop(kit: LoopKit) -> dict[str, Any]:
+    """One way to write step 4: Table I's loop, as `dnper_edu.training.Trainer` runs it."""
+    cfg = kit.config
+    episodes, evaluations, episode = [], [], 0
+    obs, _ = kit.env.reset(seed=kit.episode_seed(0))
+    kit.noise.reset()
+    total = 0.0
+    for step in range(1, cfg.total_steps + 1):
+        if step <= cfg.learning_starts:  # the warm-up: random actions fill the buffer first
+            action = kit.warmup.uniform(kit.low, kit.high).astype(np.float32)
+        else:
+            action = kit.agent.act(obs, kit.noise())  # eq. 1
+        next_obs, reward, terminated, truncated, _ = kit.env.step(action)
+        kit.buffer.add(obs, action, float(reward), next_obs, terminated)  # a time limit is not terminal
+        obs, total = next_obs, total + float(reward)
+        if step >= cfg.learning_starts:  # from the last warm-up step on, one update per step
+            kit.update(step)
+        if (cfg.eval_every and step % cfg.eval_every == 0) or step == cfg.total_steps:
+            evaluations.append((step, solution_evaluate(kit)))
+        if terminated or truncated:  # either ends the episode: a new start, a new noise path
+            episode += 1
+            episodes.append((step, total))
+            obs, _ = kit.env.reset(seed=kit.episode_seed(episode))
+            kit.noise.reset()
+            total = 0.0
+    return {"episodes": episodes, "evaluations": evaluations}
+
+
 __all__ = [
-    "Nets", "SolutionRankReplay", "check_replay", "check_targets", "check_update", "nets_of", "solution_targets",
-    "solution_update", "train_from_scratch",
+    "LoopKit", "Nets", "SolutionRankReplay", "check_loop", "check_replay", "check_targets", "check_update",
+    "nets_of", "solution_evaluate", "solution_loop", "solution_targets", "solution_update", "train_from_scratch",
 ]

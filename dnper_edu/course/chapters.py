@@ -1,5 +1,5 @@
 r"""Helpers the chapters share: quick mode, Chapter 2's measurement of overestimation, the agent on
-screen, and the fingerprint of the library code that the site's executed chapters record.
+screen.
 
 Quick mode (``DNPER_EDU_QUICK=1``, set by the test suite) keeps every cell of a chapter but shrinks
 its budgets: `budget` returns the quick value then. `episode_frames` and `animation_html` turn an
@@ -48,28 +48,6 @@ def pendulum_true_q(agent: Agent, obs: np.ndarray, actions: np.ndarray, gamma: f
             action = agent.act(next_obs)
         values[i] = total
     return values
-
-
-def library_fingerprint() -> str:
-    """A hash of the library's code (docstrings and comments left out): the chapters' executed copies
-    record it, and a test says when a change of the code has made them stale."""
-    import ast
-    import hashlib
-    from pathlib import Path
-
-    root = Path(__file__).resolve().parents[1]
-    digest = hashlib.sha256()
-    for path in sorted(root.rglob("*.py")):
-        tree = ast.parse(path.read_text())
-        for node in ast.walk(tree):
-            body = getattr(node, "body", None)
-            if isinstance(body, list) and body and isinstance(body[0], ast.Expr) \
-                    and isinstance(getattr(body[0], "value", None), ast.Constant) \
-                    and isinstance(body[0].value.value, str):
-                node.body = body[1:] or [ast.Pass()]
-        digest.update(str(path.relative_to(root)).encode())
-        digest.update(ast.dump(tree).encode())
-    return digest.hexdigest()
 
 
 def episode_frames(env_id: str, policy: Any, steps: int | None = None, every: int = 2, seed: int = 0,

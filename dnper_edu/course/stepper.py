@@ -29,17 +29,14 @@ from typing import Any
 
 import numpy as np
 
+from ..algorithms import AlgoSpec
 from ..config import Config
+from ..control import Control
+from ..events import EpisodeEnd, Evaluation, Finished, UpdateTrace
+from ..rank_order import sorted_order
 from ..replay import rank_probabilities
-from ..training import Control, EpisodeEnd, Evaluation, Finished, Trainer, UpdateTrace
-
-#: the table's columns: (trace key, header)
-COLUMNS = [
-    ("indices", "slot"), ("ranks", "rank"), ("probabilities", "P(j) eq.12"), ("weights", "W_j eq.13"),
-    ("reward", "r"), ("y1", "y1 eq.8"), ("y2", "y2 eq.9"), ("y", "y eq.11"), ("q1", "Q1"), ("q2", "Q2"),
-    ("delta", "δ eq.10"), ("priority", "p eq.14"), ("written", "p written back"),
-]
-
+from ..trace import Column, step_columns, target_arithmetic
+from ..training import Trainer
 
 #: the values each slider offers (the config's own value is always added)
 ALPHAS = tuple(round(0.1 * k, 1) for k in range(0, 21))
@@ -59,17 +56,25 @@ def _number(x: Any) -> str:
     return "-" if x is None else f"{float(x):.5g}"
 
 
-def trace_rows(trace: dict[str, Any], written: np.ndarray | None = None) -> list[list[str]]:
+def table_columns(spec: AlgoSpec) -> list[Column]:
+    """The columns of `dnper_edu.trace.step_columns` (every one: a notebook is wide), and for rank-based
+    replay the priority the buffer holds after the write-back."""
+    columns = step_columns(spec)
+    if spec.replay == "rank":
+        columns.append(Column("written", "p written back"))
+    return columns
+
+
+def trace_rows(trace: dict[str, Any], columns: list[Column], written: np.ndarray | None = None) -> list[list[str]]:
     """The batch of a trace as table rows of text, in the batch's order (by rank for rank-based replay)."""
-    n = len(trace["indices"])
     rows = []
-    for i in range(n):
+    for i in range(len(trace["indices"])):
         row = []
-        for key, _ in COLUMNS:
-            column = written if key == "written" else trace.get(key)
+        for c in columns:
+            column = written if c.key == "written" else trace.get(c.key)
             if column is None:
                 row.append("-")
-            elif key in ("indices", "ranks"):
+            elif c.key in ("indices", "ranks"):
                 row.append(str(int(column[i])))
             else:
                 row.append(_number(column[i]))
@@ -77,11 +82,12 @@ def trace_rows(trace: dict[str, Any], written: np.ndarray | None = None) -> list
     return rows
 
 
-def table_html(trace: dict[str, Any], written: np.ndarray | None = None, selected: int | None = None) -> str:
+def table_html(trace: dict[str, Any], columns: list[Column], written: np.ndarray | None = None,
+               selected: int | None = None) -> str:
     """The batch as an HTML table (the selected row highlighted)."""
-    head = "".join(f"<th style='padding:0 6px'>{h}</th>" for _, h in COLUMNS)
+    head = "".join(f"<th style='padding:0 6px'>{c.header}</th>" for c in columns)
     body = []
-    for i, row in enumerate(trace_rows(trace, written)):
+    for i, row in enumerate(trace_rows(trace, columns, written)):
         style = " style='background:#ffe9a8'" if i == selected else ""
         body.append(f"<tr{style}><td>{i}</td>" + "".join(f"<td style='padding:0 6px'>{c}</td>" for c in row) + "</tr>")
     return ("<div style='max-height:22em;overflow:auto;font-family:monospace;font-size:12px'>"
@@ -138,6 +144,7 @@ class Stepper:
         for slider in (self.alpha, self.beta0, self.tau, self.sigma):
             slider.observe(self._on_setting, names="value")
         self.row.observe(lambda _: self.refresh(), names="value")
+        self.columns = table_columns(self.trainer.spec)
         self.widget = w.VBox([
             w.HBox([self.run_button, self.step_button, self.step10_button, self.readout]),
             w.HBox([self.alpha, self.beta0]), w.HBox([self.tau, self.sigma]),
@@ -256,21 +263,24 @@ class Stepper:
         self.losses.value = (f"update {trace['update']} ({trace['algo']}), beta {trace['beta']:.3f}: critic loss "
                              f"(eq. 2) {trace['critic_loss']:.4f}, actor loss (eq. 4) {actor}")
         row = min(self.row.value, len(trace["indices"]) - 1)
-        self.table.value = table_html(trace, written, row)
+        self.table.value = table_html(trace, self.columns, written, row)
         self.path.value = self.sample_path(trace, row)
         self.figure.value = self.figure_png(trace, row)
 
     def sample_path(self, trace: dict[str, Any], row: int) -> str:
-        """One sample's way through the sampler, in words and numbers."""
+        """One sample's way through the update, in words and numbers: its draw (eq. 12-13), then its
+        targets (eq. 8-9, or 3) with every number filled in, so that they can be redone by hand."""
         slot = int(trace["indices"][row])
         if trace.get("uniforms") is None:
-            return f"row {row}: uniform replay drew slot {slot} with probability 1/S; its weight is 1."
-        b = len(trace["indices"])
-        u, rank = float(trace["uniforms"][row]), int(trace["ranks"][row])
-        return (f"row {row}: u = {u:.5f}, in segment {int(u * b)} = [{int(u * b)}/{b}, {int(u * b) + 1}/{b}); "
-                f"the cumulative distribution of eq. 12 first exceeds u at rank {rank}, which slot {slot} holds; "
-                f"P = {trace['probabilities'][row]:.3e}, W = {trace['weights'][row]:.4f} (eq. 13, beta "
-                f"{trace['beta']:.3f}).")
+            drawn = f"row {row}: uniform replay drew slot {slot} with probability 1/S; its weight is 1."
+        else:
+            b = len(trace["indices"])
+            u, rank = float(trace["uniforms"][row]), int(trace["ranks"][row])
+            drawn = (f"row {row}: u = {u:.5f}, in segment {int(u * b)} = [{int(u * b)}/{b}, {int(u * b) + 1}/{b}); "
+                     f"the cumulative distribution of eq. 12 first exceeds u at rank {rank}, which slot {slot} holds; "
+                     f"P = {trace['probabilities'][row]:.3e}, W = {trace['weights'][row]:.4f} (eq. 13, beta "
+                     f"{trace['beta']:.3f}).")
+        return drawn + "<br>" + "<br>".join(target_arithmetic(trace, row, digits=6))
 
     def figure_png(self, trace: dict[str, Any], row: int) -> bytes:
         """The buffer's priorities by rank (the batch's draws marked) and eq. 12's cumulative
@@ -285,8 +295,10 @@ class Stepper:
         if buffer.prioritized and after is not None:
             p = np.sort(after)[::-1]
             ax1.plot(np.arange(1, p.size + 1), p, lw=1)
-            drawn = np.asarray(trace["ranks"]) if trace.get("ranks") is not None else np.array([], dtype=int)
-            ax1.plot(drawn, p[np.minimum(drawn, p.size) - 1], "rx", ms=4, label="this batch")
+            rank_after = np.empty(p.size, dtype=np.int64)  # where each transition sits now, after the write-back
+            rank_after[sorted_order(after, p.size)] = np.arange(1, p.size + 1)
+            now = rank_after[np.asarray(trace["indices"])]
+            ax1.plot(now, p[now - 1], "rx", ms=4, label="this batch, where it sits now")
             ax1.set_xscale("log")
             ax1.set_xlabel("rank")
             ax1.set_ylabel("priority p now")
@@ -324,7 +336,7 @@ class Stepper:
             print("no update traced yet")
             return
         display(HTML(self.losses.value or ""))
-        display(HTML(table_html(self.trace, self.written, row)))
+        display(HTML(table_html(self.trace, self.columns, self.written, row)))
         display(HTML(self.sample_path(self.trace, row)))
         display(Image(self.figure_png(self.trace, row)))
 
