@@ -39,6 +39,11 @@ exclude_docs: |
   results/**/*.json
   results/**/tables_*.md
   results/**/changes.md
+  results/**/summary.md
+  results/**/rule.md
+  results/**/rule_change.md
+  results/reproduction/verified.md
+  results/**/algorithm_*.md
   results/reproduction/cells/
   results/reproduction/previous/cells/
 not_in_nav: |

@@ -9,7 +9,7 @@
 
 The executed copies go to ``docs/chapters/`` (the chapters in ``notebooks/`` stay without outputs).
 Each records, in its metadata under ``dnper_edu``, the SHA-256 of the code cells it ran (`code_sha256`),
-the fingerprint of the library code (`dnper_edu.course.chapters.library_fingerprint`), the mode, the
+the fingerprint of the library code (`library_fingerprint`), the mode, the
 date and how long it took; ``tests/test_docs.py`` fails when one is stale (`stale_reason`). Prose is
 not executed: when only markdown cells changed, ``--text`` copies them into the executed copy, and the
 test fails until it has (the copy's markdown must equal the chapter's).
@@ -52,6 +52,25 @@ def static_widgets(nb: nbformat.NotebookNode) -> None:
             data = output.get("data", {})
             if "application/vnd.jupyter.widget-view+json" in data:
                 output["data"] = {"text/html": WIDGET_NOTE, "text/plain": "(a widget: it needs a running kernel)"}
+
+
+def library_fingerprint(root: Path = ROOT / "dnper_edu") -> str:
+    """A hash of the library's code (docstrings and comments left out): the chapters' executed copies
+    record it, and a test says when a change of the code has made them stale."""
+    import ast
+
+    digest = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            body = getattr(node, "body", None)
+            if isinstance(body, list) and body and isinstance(body[0], ast.Expr) \
+                    and isinstance(getattr(body[0], "value", None), ast.Constant) \
+                    and isinstance(body[0].value.value, str):
+                node.body = body[1:] or [ast.Pass()]
+        digest.update(str(path.relative_to(root)).encode())
+        digest.update(ast.dump(tree).encode())
+    return digest.hexdigest()
 
 
 def code_sha256(nb: nbformat.NotebookNode) -> str:
@@ -166,8 +185,6 @@ def main() -> int:
     if args.jobs < 1:
         parser.error(f"--jobs must be at least 1, got {args.jobs}")
     sys.path.insert(0, str(ROOT))
-    from dnper_edu.course.chapters import library_fingerprint
-
     fingerprint = library_fingerprint()
     paths = sorted(SOURCE.glob("*.ipynb"))
     if args.text:

@@ -153,9 +153,8 @@ def build_chapters():
 
 
 def test_the_site_shows_full_runs_of_the_current_chapters():
-    from dnper_edu.course.chapters import library_fingerprint
-
-    fingerprint, stale_reason = library_fingerprint(), build_chapters().stale_reason
+    module = build_chapters()
+    fingerprint, stale_reason = module.library_fingerprint(), module.stale_reason
     reasons = [stale_reason(nb, ROOT / "docs" / "chapters" / nb.name, fingerprint)
                for nb in sorted((ROOT / "notebooks").glob("*.ipynb"))]
     reasons = [r for r in reasons if r]
@@ -192,21 +191,18 @@ def test_the_staleness_check_catches_changed_code_library_or_prose(tmp_path, mon
     assert not module.copy_text(notebook)
 
 
-def test_the_fingerprint_ignores_docstrings_but_not_code(tmp_path, monkeypatch):
+def test_the_fingerprint_ignores_docstrings_but_not_code(tmp_path):
     import shutil
 
-    from dnper_edu.course import chapters
-
+    fingerprint = build_chapters().library_fingerprint
     copy = tmp_path / "dnper_edu"
     shutil.copytree(ROOT / "dnper_edu", copy, ignore=shutil.ignore_patterns("__pycache__"))
-    fake = copy / "course" / "chapters.py"
-    monkeypatch.setattr(chapters, "__file__", str(fake))
-    before = chapters.library_fingerprint()
+    before = fingerprint(copy)
     noise = copy / "noise.py"
     noise.write_text(noise.read_text().replace("Exploration noise", "Exploration noise (reworded)", 1))
-    assert chapters.library_fingerprint() == before
+    assert fingerprint(copy) == before
     noise.write_text(noise.read_text().replace("return self.x.copy()", "return self.x.copy() * 1.0", 1))
-    assert chapters.library_fingerprint() != before
+    assert fingerprint(copy) != before
 
 
 def measured(server: str, site: Path, page: str, script: str, tmp_path, width: int = 1280) -> str:
