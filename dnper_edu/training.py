@@ -84,6 +84,19 @@ class torch_settings:
         torch.set_flush_denormal(self._flush)
 
 
+def kernels_recorded(config: Config) -> Config:
+    """``config`` with the kernels this process really uses: torch chose them when it loaded, so a
+    ``portable`` setting it cannot honour is an error (with what to do), and portable kernels that the
+    environment chose are recorded."""
+    if portable.active() == config.portable:
+        return config
+    if config.portable:
+        raise ConfigError("portable is set, but this process chose its kernels when torch loaded: run "
+                          "with dnper-edu train --portable (or call dnper_edu.portable.enable() before "
+                          "importing torch)")
+    return config.replace(portable=True)
+
+
 @dataclass
 class TrainResult:
     """What `Trainer.run` returns."""
@@ -114,12 +127,7 @@ class Trainer:
     ) -> None:
         if config.beta_steps is None:  # beta's horizon is fixed now, and recorded in config.json
             config = config.replace(beta_steps=config.total_steps)
-        if portable.active() != config.portable:  # the kernels were chosen when torch loaded: say so, and how
-            if config.portable:
-                raise ConfigError("portable is set, but this process chose its kernels when torch loaded: run "
-                                  "with dnper-edu train --portable (or call dnper_edu.portable.enable() before "
-                                  "importing torch)")
-            config = config.replace(portable=True)  # the environment chose portable kernels: record it
+        config = kernels_recorded(config)
         self.spec: AlgoSpec = resolve_spec(config)
         # every choice the algorithm makes is written out (config.json then says what ran: td3 with rank
         # replay records priority td)

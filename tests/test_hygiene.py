@@ -347,3 +347,23 @@ def test_no_module_sets_global_torch_state_without_restoring():
             if call in text and not (path.name == "training.py" and call == "torch.set_num_threads("):
                 offenders.append(f"{path.name}: {call}")
     assert offenders == [], offenders
+
+
+def long_classes(root: Path, limit: int = 250) -> list[str]:
+    """Classes of more than ``limit`` lines under ``root`` (issue 30: rooms that show their job)."""
+    found = []
+    for path in sorted(root.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ClassDef) and node.end_lineno - node.lineno + 1 > limit:
+                found.append(f"{path.name}:{node.name} {node.end_lineno - node.lineno + 1} lines")
+    return found
+
+
+def test_no_class_is_over_250_lines():
+    root = Path(__file__).resolve().parents[1]
+    assert not long_classes(root / "dnper_edu") + long_classes(root / "tui")
+
+
+def test_the_class_size_check_sees_a_long_class(tmp_path):
+    (tmp_path / "big.py").write_text("class Big:\n" + "    x = 1\n" * 260)
+    assert long_classes(tmp_path) == ["big.py:Big 261 lines"]

@@ -94,6 +94,16 @@ def table_html(trace: dict[str, Any], columns: list[Column], written: np.ndarray
             f"<table><tr><th>row</th>{head}</tr>{''.join(body)}</table></div>")
 
 
+STATIC_NOTE = "<i>The widget needs a running kernel (JupyterLab); on the docs site its output is static.</i>"
+
+
+def slider(value: float, choices: tuple[float, ...], description: str) -> Any:
+    """An ipywidgets selection slider over ``choices`` and ``value`` (see `slider_options`)."""
+    import ipywidgets as w
+
+    return w.SelectionSlider(options=slider_options(value, choices), value=value, description=description)
+
+
 class Stepper:
     """Run / pause / step a `Trainer` from a notebook, and show each update's numbers.
 
@@ -125,24 +135,20 @@ class Stepper:
         cfg = self.trainer.config
         # sliders over exact values that include the config's own: a float slider snaps a value to its
         # step in the browser and sends it back (tau 0.005 became 0.0050119 by being shown)
-        self.alpha = w.SelectionSlider(options=slider_options(cfg.alpha, ALPHAS), value=cfg.alpha, description="alpha")
-        self.beta0 = w.SelectionSlider(options=slider_options(cfg.beta0, BETAS), value=cfg.beta0, description="beta0")
-        self.tau = w.SelectionSlider(options=slider_options(cfg.tau, TAUS), value=cfg.tau, description="tau")
-        self.sigma = w.SelectionSlider(options=slider_options(cfg.noise_sigma, SIGMAS), value=cfg.noise_sigma,
-                                       description="noise")
+        self.alpha, self.beta0 = slider(cfg.alpha, ALPHAS, "alpha"), slider(cfg.beta0, BETAS, "beta0")
+        self.tau, self.sigma = slider(cfg.tau, TAUS, "tau"), slider(cfg.noise_sigma, SIGMAS, "noise")
         self.row = w.BoundedIntText(value=0, min=0, max=max(0, cfg.batch_size - 1), description="row")
         self.losses = w.HTML()
         self.table = w.HTML()
         self.figure = w.Image(format="png")
         self.path = w.HTML()
-        self.note = w.HTML("<i>The widget needs a running kernel (JupyterLab); on the docs site its output is "
-                           "static.</i>")
+        self.note = w.HTML(STATIC_NOTE)
 
         self.run_button.observe(self._on_run, names="value")
         self.step_button.on_click(lambda _: self.step(1))
         self.step10_button.on_click(lambda _: self.step(10))
-        for slider in (self.alpha, self.beta0, self.tau, self.sigma):
-            slider.observe(self._on_setting, names="value")
+        for knob in (self.alpha, self.beta0, self.tau, self.sigma):
+            knob.observe(self._on_setting, names="value")
         self.row.observe(lambda _: self.refresh(), names="value")
         self.columns = table_columns(self.trainer.spec)
         self.widget = w.VBox([
