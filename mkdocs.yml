@@ -35,6 +35,7 @@ exclude_docs: |
   overrides/
   build_chapters.py
   hooks.py
+  griffe_config.py
   results/**/*.csv
   results/**/*.json
   results/**/tables_*.md
@@ -90,6 +91,8 @@ plugins:
         python:
           paths: ["."]
           options:
+            extensions:
+              - docs/griffe_config.py:ConfigFieldHelp  # each Config field's help, as the CLI's --help shows it
             docstring_style: google
             show_source: true
             show_root_heading: true

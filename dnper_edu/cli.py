@@ -17,7 +17,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from .config import Config, setting_help
+from .config import Config, field_help, setting_help
 from .control import Control
 from .errors import ConfigError, DnperError, require_extra
 
@@ -41,7 +41,7 @@ def add_config_options(parser: argparse.ArgumentParser) -> None:
         flag = "--" + ALIASES.get(f.name, f.name).replace("_", "-")
         if str(f.type).startswith("bool"):  # a switch: --portable
             group.add_argument(flag, dest=f.name, default=None, action="store_const", const="true",
-                               help=f.metadata["help"])
+                               help=f"{field_help(f.name)} [a switch; default off]")
             continue
         group.add_argument(flag, dest=f.name, default=None, metavar=f.name.upper(), help=setting_help(f.name))
     parser.add_argument("--config", type=Path, default=None, help="a JSON file of settings (options override it)")

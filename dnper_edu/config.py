@@ -30,13 +30,21 @@ def _setting(default: Any, help: str, **rules: Any) -> Any:
 
 @dataclass(frozen=True)
 class Config:
-    """Every setting of a training run. ``None`` in an algorithm override means "the algorithm's own"."""
+    """Every setting of a training run. ``None`` in an algorithm override means "the algorithm's own".
+
+    Each field's help is written once, in the field (``metadata["help"]``, read by `field_help`): the
+    attributes below and ``dnper-edu train --help`` show that same text.
+    """
 
     # -- what to train ----------------------------------------------------------------------
-    algo: str = _setting("dnper", "algorithm", choices=ALGORITHM_NAMES)
+    algo: str = _setting(
+        "dnper", "algorithm to train: dnper is DNPER-DDPG, ppo is Stable-Baselines3's PPO", choices=ALGORITHM_NAMES
+    )
     env_id: str = _setting("Pendulum-v1", "gymnasium environment id (continuous actions)")
-    seed: int = _setting(0, "random seed of networks, noise, replay and environment", ge=0)
-    total_steps: int = _setting(20_000, "environment steps to train for", gt=0)
+    seed: int = _setting(
+        0, "random seed of networks, noise, replay and environment (one seed, independent streams)", ge=0
+    )
+    total_steps: int = _setting(20_000, "environment steps to train for (the random-action steps included)", gt=0)
 
     # -- the paper's Section IV.B -----------------------------------------------------------
     buffer_size: int = _setting(10_000, "replay capacity S (paper: 10 000)", gt=0)
@@ -47,14 +55,16 @@ class Config:
     tau: float = _setting(0.005, "soft target update rate, eq. 5-6 (paper: 0.005)", gt=0.0, le=1.0)
 
     # -- left open by the paper: chosen by measurement ----------------------------------------
-    hidden_sizes: tuple[int, ...] = _setting((128, 128), "hidden layer widths of actor and critics")
+    hidden_sizes: tuple[int, ...] = _setting(
+        (128, 128), "hidden layer widths of actor and critics (not given by the paper)"
+    )
     learning_starts: int = _setting(
         1_000, "random-action steps before the first update (paper's Table I: t > S)", ge=1
     )
     noise: str = _setting("ou", "exploration noise of eq. 1", choices=("ou", "gaussian"))
     noise_sigma: float = _setting(0.2, "exploration noise scale, in units of the action half-range", ge=0.0)
     ou_theta: float = _setting(0.15, "OU mean reversion theta (Lillicrap et al.: 0.15)", ge=0.0)
-    ou_dt: float = _setting(1.0, "OU time step dt", gt=0.0)
+    ou_dt: float = _setting(1.0, "OU time step dt of eq. 1 (1: one environment step)", gt=0.0)
     target_noise: float = _setting(0.2, "std of the target-policy noise of eq. 8-9 (TD3: 0.2)", ge=0.0)
     target_noise_clip: float = _setting(0.5, "clip of the target-policy noise (TD3: 0.5)", ge=0.0)
     alpha: float = _setting(0.7, "rank prioritisation exponent of eq. 12 (Schaul et al.: 0.7)", ge=0.0)
@@ -63,7 +73,7 @@ class Config:
         None, "steps over which beta anneals to 1 (None: total_steps, fixed in config.json when the run starts)",
         gt=0,
     )
-    priority_eps: float = _setting(1e-6, "epsilon of eq. 14", ge=0.0)
+    priority_eps: float = _setting(1e-6, "epsilon of eq. 14 (and of |delta| + eps for PER-DDPG)", ge=0.0)
     rank_sampler: str = _setting(
         "indexed",
         "how rank-based replay finds the slot of a drawn rank: indexed (an exact order kept up to date, fast) "
@@ -83,7 +93,7 @@ class Config:
 
     # -- evaluation, logging, checkpoints -----------------------------------------------------
     eval_every: int = _setting(2_000, "steps between deterministic evaluations (0 = only at the end)", ge=0)
-    eval_episodes: int = _setting(10, "episodes per evaluation", gt=0)
+    eval_episodes: int = _setting(10, "episodes per evaluation, without exploration noise", gt=0)
     log_every: int = _setting(100, "updates between rows of updates.csv", gt=0)
     checkpoint_every: int = _setting(5_000, "steps between checkpoints (0 = only at the end)", ge=0)
     threads: int = _setting(1, "torch CPU threads (1 is fastest for these small networks)", gt=0)
@@ -157,10 +167,21 @@ class Config:
         return dataclasses.replace(self, **changes)
 
 
+def field_help(name: str) -> str:
+    """The help text of one setting, written once in its field (``Config``'s ``metadata["help"]``):
+    the CLI's ``--help`` and the API page (``docs/griffe_config.py``) both show it."""
+    return {f.name: f for f in dataclasses.fields(Config)}[name].metadata["help"]
+
+
+def setting_allowed(name: str) -> str:
+    """What a setting accepts, from its field's rules: ``an integer > 0``, ``one of ou, gaussian``."""
+    return _allowed({f.name: f for f in dataclasses.fields(Config)}[name])
+
+
 def setting_help(name: str) -> str:
-    """The help string of one setting, with its allowed values."""
+    """The help string of one setting, with its allowed values and default (the CLI's ``--help``)."""
     f = {f.name: f for f in dataclasses.fields(Config)}[name]
-    return f"{f.metadata['help']} [{_allowed(f)}; default {format_setting(f.default)}]"
+    return f"{field_help(name)} [{_allowed(f)}; default {format_setting(f.default)}]"
 
 
 def format_setting(value: Any) -> str:

@@ -1,6 +1,7 @@
 """Config: the paper's defaults, validation with one-line messages, files."""
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -73,3 +74,106 @@ def test_file_errors(tmp_path):
     (tmp_path / "list.json").write_text(json.dumps([1, 2]))
     with pytest.raises(ConfigError, match="must be a mapping"):
         Config.load(tmp_path / "list.json")
+
+
+# -- every field documented once: its help, shown by the CLI's --help and by the API page ---------------------
+
+def fields_without_help(cls=Config) -> list[str]:
+    """The fields of ``cls`` whose ``metadata["help"]`` is missing or blank."""
+    import dataclasses
+
+    return [f.name for f in dataclasses.fields(cls) if not str(f.metadata.get("help", "")).strip()]
+
+
+def squeezed(text: str) -> str:
+    """Text without whitespace: argparse wraps lines (and breaks at hyphens), the words stay."""
+    return "".join(text.split())
+
+
+def cli_help_mismatches(parser=None) -> list[str]:
+    """Fields whose option in ``dnper-edu train --help`` does not show the field's help text."""
+    import dataclasses
+
+    from dnper_edu.cli import build_parser
+    from dnper_edu.config import field_help
+
+    parser = parser or build_parser()
+    train = next(a for a in parser._subparsers._group_actions if a.dest == "command").choices["train"]
+    actions = {a.dest: a for a in train._actions}
+    shown = squeezed(train.format_help())
+    bad = []
+    for f in dataclasses.fields(Config):
+        action = actions.get(f.name)
+        if action is None or not (action.help or "").startswith(field_help(f.name)) \
+                or squeezed(field_help(f.name)) not in shown:
+            bad.append(f.name)
+    return bad
+
+
+def api_docstrings() -> dict[str, str]:
+    """The docstring the API page renders for each attribute of Config (griffe with the site's extension)."""
+    import griffe
+    import yaml
+
+    text = (Path(__file__).resolve().parents[1] / "mkdocs.yml").read_text()
+    spec = yaml.load(text, Loader=yaml.BaseLoader)  # (BaseLoader: mkdocs.yml's !!python tags are not needed)
+    python = next(p["mkdocstrings"] for p in spec["plugins"] if isinstance(p, dict) and "mkdocstrings" in p)
+    extensions = python["handlers"]["python"]["options"]["extensions"]
+    root = Path(__file__).resolve().parents[1]
+    loaded = griffe.load_extensions(*(str(root / e) for e in extensions))
+    module = griffe.load("dnper_edu.config", extensions=loaded, search_paths=[str(root)])
+    return {name: (m.docstring.value if m.docstring else "") for name, m in module["Config"].members.items()}
+
+
+def api_mismatches(docstrings: dict[str, str]) -> list[str]:
+    """Fields whose API docstring does not begin with the field's help text (its first paragraph)."""
+    import dataclasses
+
+    from dnper_edu.config import field_help
+
+    return [f.name for f in dataclasses.fields(Config)
+            if docstrings.get(f.name, "").split("\n\n")[0] != field_help(f.name)]
+
+
+def test_every_field_has_help():
+    assert fields_without_help() == []
+
+
+def test_the_check_finds_a_field_without_help():
+    import dataclasses
+
+    @dataclasses.dataclass
+    class Wrong:
+        documented: int = dataclasses.field(default=1, metadata={"help": "a documented setting"})
+        undocumented: int = 2
+        blank: int = dataclasses.field(default=3, metadata={"help": " "})
+
+    assert fields_without_help(Wrong) == ["undocumented", "blank"]
+
+
+def test_the_cli_help_of_every_field_is_the_field_help():
+    assert cli_help_mismatches() == []
+
+
+def test_the_cli_check_finds_an_option_with_other_help():
+    from dnper_edu.cli import build_parser
+
+    parser = build_parser()
+    train = next(a for a in parser._subparsers._group_actions if a.dest == "command").choices["train"]
+    next(a for a in train._actions if a.dest == "tau").help = "typed again, differently"
+    assert cli_help_mismatches(parser) == ["tau"]
+
+
+def test_the_api_page_shows_every_field_help():
+    text = "\n".join(p.read_text() for p in (Path(__file__).resolve().parents[1] / "docs" / "api").glob("*.md"))
+    assert "::: dnper_edu.config" in text
+    docstrings = api_docstrings()
+    assert api_mismatches(docstrings) == []
+    assert "default `10000`" in docstrings["buffer_size"] and "`--buffer-size`" in docstrings["buffer_size"]
+
+
+def test_the_api_check_finds_a_field_without_its_help():
+    docstrings = api_docstrings()
+    docstrings["gamma"] = "discount"
+    del docstrings["alpha"]
+    assert api_mismatches(docstrings) == ["gamma", "alpha"]
