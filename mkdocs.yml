@@ -111,6 +111,12 @@ nav:
       - Rank-based prioritized replay: theory/prioritized-replay.md
       - The DNPER priority: theory/dnper-priority.md
       - The whole algorithm: theory/algorithm.md
+  - Algorithms:
+      - DDPG: algorithms/ddpg.md
+      - PER-DDPG: algorithms/per-ddpg.md
+      - TD3: algorithms/td3.md
+      - PPO (Stable-Baselines3): algorithms/ppo.md
+      - DNPER-DDPG: algorithms/dnper-ddpg.md
   - Chapters:
       - 1. The task and DDPG: chapters/01_ddpg.ipynb
       - 2. Overestimation and twin critics: chapters/02_twin_critics.ipynb
@@ -124,6 +130,7 @@ nav:
   - Using it:
       - Command line and run folders: usage.md
       - The terminal app: tui.md
+      - What the logs mean: logs.md
   - The paper, measured:
       - Notes on the paper: paper-notes.md
       - Reproduction: reproduction.md

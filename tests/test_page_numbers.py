@@ -44,8 +44,11 @@ def formatted(values: list[float]) -> set[str]:
 
 
 def prose(page: str) -> str:
-    """The page's own text: without included files, images, code, math and link targets."""
+    """The page's own text: without included files, images, code, math, link targets, citations (a year
+    after a name, "et al., 2016") and a closing References section."""
     keep = []
+    page = re.split(r"^## References\s*$", page, flags=re.M)[0]
+    page = re.sub(r"(?:[A-Z][a-z]+|et al\.),? (?:19|20)\d\d\b", "", page)
     for line in page.splitlines():
         if line.startswith(("--8<--", "![", "|")):
             continue
@@ -56,11 +59,12 @@ def prose(page: str) -> str:
     return "\n".join(keep)
 
 
-def allowed() -> set[str]:
+def allowed(page: Path = PAGE) -> set[str]:
+    from dnper_edu.config import Config
     from dnper_edu.study.paper import PAPER, PAPER_BUDGETS
 
     shown = set()
-    included = re.findall(r'--8<-- "([^"]+)"', PAGE.read_text())
+    included = re.findall(r'--8<-- "([^"]+)"', page.read_text())
     for name in included:
         shown |= numbers_in((ROOT / name).read_text())
     for path in [ROOT / "results/reproduction/report/results.json", ROOT / "experiments/budgets.json",
@@ -68,12 +72,18 @@ def allowed() -> set[str]:
         if path.exists():
             shown |= formatted(leaves(json.loads(path.read_text())))
     shown |= formatted(leaves(PAPER)) | numbers_in(" ".join(PAPER_BUDGETS.values()))
+    if page != PAGE:  # the algorithm and logs pages also quote the library's defaults
+        shown |= formatted(leaves(Config().to_dict()))
     return shown
 
 
-def unbacked(page: str) -> list[str]:
-    known = allowed()
+def unbacked(page: str, path: Path = PAGE) -> list[str]:
+    known = allowed(path)
     return sorted(n for n in numbers_in(prose(page)) if float(n) > SMALL and n not in known)
+
+
+#: the other pages whose prose must show only numbers of their data: one per algorithm, and the logs page
+PAGES = [*sorted((ROOT / "docs" / "algorithms").glob("*.md")), ROOT / "docs" / "logs.md"]
 
 
 def test_every_number_in_the_reproduction_prose_is_in_its_data():
@@ -84,3 +94,17 @@ def test_every_number_in_the_reproduction_prose_is_in_its_data():
                                    "a score of 231.4"])
 def test_a_number_from_nowhere_is_caught(wrong):
     assert unbacked(PAGE.read_text() + "\n" + wrong + "\n")
+
+
+@pytest.mark.parametrize("path", PAGES, ids=lambda p: p.name)
+def test_every_number_on_the_algorithm_and_logs_pages_is_in_its_data(path):
+    assert path.exists(), f"{path.relative_to(ROOT)} is missing"
+    assert unbacked(path.read_text(), path) == []
+
+
+def test_a_number_from_nowhere_on_an_algorithm_page_is_caught():
+    path = ROOT / "docs" / "algorithms" / "dnper-ddpg.md"
+    text = path.read_text().replace("## Settings", "It ends at -161.7 on LunarLander.\n\n## Settings", 1)
+    assert unbacked(text, path) == ["161.7"]
+    cited = path.read_text().replace("## Settings", "(Kang et al., 2021; Thrun and Schwartz, 1993)\n\n## Settings", 1)
+    assert unbacked(cited, path) == []  # a citation's year is not a number of the data
