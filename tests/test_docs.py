@@ -260,3 +260,23 @@ def test_the_chapters_animations_play_offline():
     html = animation_html([np.zeros((8, 8, 3), dtype=np.uint8)] * 3, title="t").data
     assert remote_loads(html) == [] and "font-awesome" not in html and 'class="fa' not in html
     assert "\u25b6" in html  # the play button still has a face
+
+
+def test_every_chapter_page_links_its_notebook(site):
+    """docs/overrides/main.html: a download link beside each chapter (mkdocs-jupyter's ``page.nb_url``)."""
+    chapters = sorted((ROOT / "docs" / "chapters").glob("*.ipynb"))
+    assert chapters
+    for notebook in chapters:
+        page = site / "chapters" / notebook.stem / "index.html"
+        html = page.read_text()
+        assert f'href="{notebook.name}"' in html and "Download this chapter as a notebook" in html, notebook.name
+        assert (page.parent / notebook.name).exists(), f"{notebook.name} is not beside its page"
+
+
+def test_the_algorithm_and_logs_pages_are_built_with_their_tables(site):
+    """The hooks filled every placeholder; the settings tables show the library's defaults."""
+    for name in ("ddpg", "per-ddpg", "td3", "ppo", "dnper-ddpg"):
+        html = (site / "algorithms" / name / "index.html").read_text()
+        assert "<!-- SETTINGS" not in html and "<!-- PIECES" not in html, name
+        assert "gamma" in html and "final return" in html, name
+    assert "priority_mean" in (site / "logs" / "index.html").read_text()
