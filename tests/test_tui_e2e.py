@@ -200,6 +200,38 @@ def _training(run, timeout=120.0) -> None:
     raise AssertionError("training did not start")
 
 
+def _writer_blocked(app: int, timeout: float = 60.0) -> None:
+    """Wait until the app's main thread is blocked in textual's writer (``Queue.put`` under
+    ``WriterThread.write``: its output is not read), as it was when the app once hung for good. py-spy
+    (a dev dependency) reads the stack; without it, or without permission to trace, wait 20 s (at a few
+    frames a second the writer's queue of 30 fills in about 10 s)."""
+    spy = Path(sys.executable).with_name("py-spy")
+    spy = str(spy) if spy.exists() else shutil.which("py-spy")
+    if spy is None:
+        time.sleep(20.0)
+        return
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        dump = subprocess.run([spy, "dump", "--pid", str(app)], capture_output=True, text=True)
+        if dump.returncode != 0 and "ermission" in dump.stderr:
+            time.sleep(20.0)
+            return
+        main = dump.stdout.split('"MainThread"', 1)[-1].split("Thread ", 1)[0]
+        if "Queue.put" in main and "WriterThread.write" in main:
+            return
+        time.sleep(0.5)
+    raise AssertionError(f"the app's writer never blocked; its stack:\n{dump.stdout}")
+
+
+def _stall(term, app: int) -> int:
+    """Stop the tmux server (nothing reads the app's terminal), wait for the app's writer to block; the
+    server's pid, to be continued."""
+    server = int(term.tmux("display-message", "-p", "#{pid}").stdout.strip())
+    os.kill(server, signal.SIGSTOP)
+    _writer_blocked(app)
+    return server
+
+
 def _kept(run) -> None:
     assert load_checkpoint(run / "checkpoint.pt")["counters"]["step"] > 400
     lingering = subprocess.run(["pgrep", "-f", f"--out {run}"], capture_output=True, text=True).stdout.split()
@@ -216,9 +248,7 @@ def test_a_stalled_terminal_that_hangs_up_ends_the_app(tmp_path):
         wait_running(term)
         _training(run)
         app = term.pid()
-        server = int(term.tmux("display-message", "-p", "#{pid}").stdout.strip())
-        os.kill(server, signal.SIGSTOP)  # nothing reads the pty now: the app's writes block once it is full
-        time.sleep(8.0)  # (a few frames a second of changing plots fill it within seconds)
+        server = _stall(term, app)  # nothing reads the pty now: the app's writes block once it is full
         os.kill(app, signal.SIGHUP)
         assert _ended_within(app, 15.0) < 5.0, "the app still runs"
         _kept(run)
@@ -229,17 +259,28 @@ def test_a_stalled_terminal_that_hangs_up_ends_the_app(tmp_path):
         term.close()
 
 
-def test_a_killed_window_ends_the_app(tmp_path):
+@pytest.mark.parametrize("command", ["kill-window", "kill-session"])
+def test_a_killed_window_or_session_ends_the_app(tmp_path, command):
+    """The app's writer blocked (tmux not reading), then its window or session killed: tmux closes the pty,
+    the app gets SIGHUP with its main thread stuck in the writer (it once stayed so for good)."""
     run = tmp_path / "run"
     term = Terminal(tmp_path, f"{TUI} --out {run} {TINY}")
+    server = None
     try:
         wait_running(term)
         _training(run)
         app = term.pid()
-        term.tmux("kill-window", "-t", "t")
+        server = _stall(term, app)
+        killer = subprocess.Popen(["tmux", "-L", term.socket, command, "-t", "t"])  # waits for the server
+        time.sleep(0.5)
+        os.kill(server, signal.SIGCONT)
+        killer.wait(timeout=10)
         assert _ended_within(app, 15.0) < 5.0, "the app still runs"
         _kept(run)
     finally:
+        if server is not None:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(server, signal.SIGCONT)
         term.close()
 
 
@@ -267,7 +308,7 @@ def test_a_pty_closed_under_it_ends_the_app(tmp_path):
     os.close(slave)
     try:
         _training(run)
-        time.sleep(8.0)  # nobody reads the master: the pty fills, the app's writer blocks
+        _writer_blocked(proc.pid)  # nobody reads the master: the pty fills, the app's writer blocks
         os.close(master)
         assert _ended_within(proc.pid, 15.0) < 5.0, "the app still runs"
         proc.wait(timeout=10)
@@ -297,7 +338,7 @@ def test_sigterm_with_no_terminal_and_output_nobody_reads_ends_the_app(tmp_path)
     proc = _start_detached(run, subprocess.DEVNULL, subprocess.PIPE)  # a pipe nobody reads: it fills, then blocks
     try:
         _training(run)
-        time.sleep(2.0)
+        _writer_blocked(proc.pid)
         proc.send_signal(signal.SIGTERM)
         assert _ended_within(proc.pid, 15.0) < 5.0, "the app still runs"
         assert proc.wait(timeout=10) == 143
