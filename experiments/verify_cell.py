@@ -109,4 +109,16 @@ def main(cell: str) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1]))
+    import argparse
+
+    from dnper_edu.errors import ConfigError
+
+    parser = argparse.ArgumentParser(description=__doc__.split("\n", 1)[0])
+    parser.add_argument("cell", help="a cell's run folder, e.g. results/reproduction/cells/Pendulum-v1/dnper/seed0")
+    args = parser.parse_args()
+    if not (Path(args.cell) / "config.json").is_file():
+        parser.error(f"{args.cell} is not a run folder (it has no config.json)")
+    try:
+        sys.exit(main(args.cell))
+    except ConfigError as error:
+        parser.error(str(error))

@@ -1,5 +1,9 @@
 """Every user-facing error: one clear line, non-zero exit, nothing run or lost."""
 
+import subprocess
+import sys
+from pathlib import Path
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -216,3 +220,12 @@ def test_compare_and_report_need_no_git(monkeypatch, tmp_path, capsys):
         assert f"dnper-edu {__version__} (commit not known)" in (tmp_path / "grid" / "report" / "report.md").read_text()
     finally:
         source_commit.cache_clear()
+
+
+def test_verify_cell_on_a_folder_that_is_no_run_is_one_line(tmp_path):
+    script = Path(__file__).resolve().parents[1] / "experiments" / "verify_cell.py"
+    result = subprocess.run([sys.executable, str(script), str(tmp_path / "nowhere")], capture_output=True, text=True)
+    assert result.returncode == 2
+    assert result.stderr.strip().splitlines()[-1] == f"verify_cell.py: error: {tmp_path / 'nowhere'} is not a run " \
+        "folder (it has no config.json)"
+    assert "Traceback" not in result.stderr
