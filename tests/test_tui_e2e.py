@@ -232,6 +232,16 @@ def _stall(term, app: int) -> int:
     return server
 
 
+def _reap(run) -> None:
+    """Kill whatever of the run still lives (a failed test must not leave a hung app using CPU)."""
+    pids = subprocess.run(["pgrep", "-f", f"--out {run}"], capture_output=True, text=True).stdout.split()
+    for pid in pids:  # and the app's training process, whose command line does not name the run
+        pids += subprocess.run(["pgrep", "-P", pid], capture_output=True, text=True).stdout.split()
+    for pid in pids:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(int(pid), signal.SIGKILL)
+
+
 def _kept(run) -> None:
     assert load_checkpoint(run / "checkpoint.pt")["counters"]["step"] > 400
     lingering = subprocess.run(["pgrep", "-f", f"--out {run}"], capture_output=True, text=True).stdout.split()
@@ -257,6 +267,7 @@ def test_a_stalled_terminal_that_hangs_up_ends_the_app(tmp_path):
             with contextlib.suppress(ProcessLookupError):
                 os.kill(server, signal.SIGCONT)
         term.close()
+        _reap(run)
 
 
 @pytest.mark.parametrize("command", ["kill-window", "kill-session"])
@@ -282,6 +293,7 @@ def test_a_killed_window_or_session_ends_the_app(tmp_path, command):
             with contextlib.suppress(ProcessLookupError):
                 os.kill(server, signal.SIGCONT)
         term.close()
+        _reap(run)
 
 
 def _start_detached(run, stdin, stderr, stdout=subprocess.DEVNULL):
@@ -316,6 +328,7 @@ def test_a_pty_closed_under_it_ends_the_app(tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
+        _reap(run)
 
 
 def test_output_to_a_closed_pipe_ends_the_app(tmp_path):
@@ -330,6 +343,7 @@ def test_output_to_a_closed_pipe_ends_the_app(tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
+        _reap(run)
 
 
 def test_sigterm_with_no_terminal_and_output_nobody_reads_ends_the_app(tmp_path):
@@ -347,6 +361,7 @@ def test_sigterm_with_no_terminal_and_output_nobody_reads_ends_the_app(tmp_path)
         proc.stderr.close()
         if proc.poll() is None:
             proc.kill()
+        _reap(run)
 
 
 def test_kill_9_of_the_app_puts_no_warning_on_the_screen_and_training_stops(tmp_path):
