@@ -280,3 +280,104 @@ def test_the_algorithm_and_logs_pages_are_built_with_their_tables(site):
         assert "<!-- SETTINGS" not in html and "<!-- PIECES" not in html, name
         assert "gamma" in html and "final return" in html, name
     assert "priority_mean" in (site / "logs" / "index.html").read_text()
+
+
+# -- how pages read: numbered lists in order, output tokens whole, equation tags clear of their formulas ------
+
+def written_list_lengths(markdown: str) -> list[int]:
+    """The lengths of the top-level numbered lists the Markdown writes (outside code fences): a list starts
+    at an item numbered 1, and its length is its last item's number."""
+    lengths, fenced = [], False
+    for line in markdown.splitlines():
+        if line.lstrip().startswith(("```", "~~~")):
+            fenced = not fenced
+        match = None if fenced else re.match(r"(\d+)\. ", line)
+        if match:
+            number = int(match.group(1))
+            if number == 1:
+                lengths.append(1)
+            elif lengths:
+                lengths[-1] = number
+    return lengths
+
+
+RENDERED_LISTS = "[...doc.querySelectorAll('article.md-typeset > ol')].map(o => o.children.length).join(',')"
+LIST_PAGES = ["performance", "paper-notes", "reproduction", "theory/ddpg", "theory/twin-critics",
+              "theory/prioritized-replay", "index"]
+
+
+@needs_browser
+@pytest.mark.parametrize("page", LIST_PAGES)
+def test_every_numbered_list_renders_as_written(server, site, tmp_path, page):
+    """A sub-list indented by three spaces once rendered as items 9-12 of its parent, and the real items 9
+    and 10 as a new list "1., 2.", while the text cited "item 9": each list must show the numbers it writes."""
+    source = (ROOT / "docs" / f"{page}.md").read_text()
+    url = "/" if page == "index" else f"/{page}/"
+    shown = measured(server, site, url, RENDERED_LISTS, tmp_path)
+    assert [int(n) for n in shown.split(",") if n] == written_list_lengths(source)
+
+
+@needs_browser
+def test_the_list_check_sees_a_list_split_by_a_badly_indented_sub_list(server, site, tmp_path):
+    import markdown
+
+    source = "1. one\n2. two\n   - a\n   - b\n3. three\n"
+    broken = "1. one\n2. two\n\n   - a\n   - b\n\n3. three\n"  # three spaces: python-markdown ends the list
+    assert written_list_lengths(source) == written_list_lengths(broken) == [3]
+    for name, text, expected in (("_lists_ok", "1. one\n2. two\n\n    - a\n    - b\n\n3. three\n", "3"),
+                                 ("_lists_broken", broken, None)):
+        page = site / name / "index.html"
+        page.parent.mkdir(exist_ok=True)
+        page.write_text(f"<html><body><article class='md-typeset'>{markdown.markdown(text)}</article></body></html>")
+        shown = measured(server, site, f"/{name}/", RENDERED_LISTS, tmp_path)
+        assert (shown == expected) if expected else (shown != "3"), (name, shown)
+
+
+BROKEN_OUTPUT = ("[...doc.querySelectorAll('.jp-OutputArea-output pre')].filter(p => { const s = getComputedStyle(p);"
+                 " return s.wordBreak === 'break-all' || s.overflowWrap === 'anywhere' || s.whiteSpace !== 'pre'; })"
+                 ".length + '/' + doc.querySelectorAll('.jp-OutputArea-output pre').length")
+
+
+@needs_browser
+@pytest.mark.parametrize("chapter", ["01_ddpg", "05_dnper_ddpg"])
+def test_chapter_output_never_breaks_inside_a_word_at_1280_pixels(server, site, tmp_path, chapter):
+    broken, total = measured(server, site, f"/chapters/{chapter}/", BROKEN_OUTPUT, tmp_path).split("/")
+    assert int(total) > 5 and broken == "0"
+
+
+@needs_browser
+def test_the_output_check_sees_a_break_all(server, site, tmp_path):
+    page = site / "_breaks" / "index.html"
+    page.parent.mkdir(exist_ok=True)
+    html = (site / "chapters" / "01_ddpg" / "index.html").read_text()
+    page.write_text(html.replace("</head>", "<style>.jupyter-wrapper .jp-OutputArea-output pre "
+                                           "{ word-break: break-all !important; }</style></head>", 1))
+    broken, total = measured(server, site, "/_breaks/", BROKEN_OUTPUT, tmp_path).split("/")
+    assert int(broken) == int(total) > 5
+
+
+# a displayed formula's tag (its "(8)") overlaps the formula when their boxes intersect
+OVERLAPPING_TAGS = (
+    "[...doc.querySelectorAll('.katex-display')].filter(d => { const tag = d.querySelector('.tag');"
+    " if (!tag) return false; const t = tag.getBoundingClientRect();"
+    " return [...d.querySelectorAll('.katex-html > .base')].some(b => { const r = b.getBoundingClientRect();"
+    " return r.width > 0 && r.right > t.left + 1 && r.left < t.right - 1 && r.bottom > t.top && r.top < t.bottom; });"
+    " }).length + '/' + [...doc.querySelectorAll('.katex-display .tag')].length")
+
+
+@needs_browser
+@pytest.mark.parametrize("page", ["/theory/ddpg/", "/theory/twin-critics/", "/algorithms/dnper-ddpg/"])
+def test_on_a_phone_no_equation_tag_overlaps_its_formula(server, site, tmp_path, page):
+    overlapping, tags = measured(server, site, page, OVERLAPPING_TAGS, tmp_path, width=390).split("/")
+    assert int(tags) >= 3 and overlapping == "0"
+
+
+@needs_browser
+def test_the_tag_check_sees_a_tag_drawn_over_its_formula(server, site, tmp_path):
+    page = site / "_tags" / "index.html"
+    page.parent.mkdir(exist_ok=True)
+    html = (site / "theory" / "ddpg" / "index.html").read_text()
+    page.write_text(html.replace("</head>", "<style>.katex-display .tag { position: absolute !important; "
+                                           "left: 0 !important; right: auto !important; }</style></head>", 1))
+    overlapping, _ = measured(server, site, "/_tags/", OVERLAPPING_TAGS, tmp_path, width=390).split("/")
+    assert int(overlapping) >= 1
