@@ -378,6 +378,7 @@ def test_the_tag_check_sees_a_tag_drawn_over_its_formula(server, site, tmp_path)
     page.parent.mkdir(exist_ok=True)
     html = (site / "theory" / "ddpg" / "index.html").read_text()
     page.write_text(html.replace("</head>", "<style>.katex-display .tag { position: absolute !important; "
-                                           "left: 0 !important; right: auto !important; }</style></head>", 1))
+                                           "display: inline !important; left: 0 !important; top: 0 !important; "
+                                           "right: auto !important; }</style></head>", 1))
     overlapping, _ = measured(server, site, "/_tags/", OVERLAPPING_TAGS, tmp_path, width=390).split("/")
     assert int(overlapping) >= 1
