@@ -44,6 +44,7 @@ exclude_docs: |
   results/**/rule.md
   results/**/rule_change.md
   results/reproduction/verified.md
+  results/loop_mutations.md
   results/**/algorithm_*.md
   results/reproduction/cells/
   results/reproduction/previous/cells/

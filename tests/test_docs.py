@@ -224,15 +224,17 @@ def measured(server: str, site: Path, page: str, script: str, tmp_path, width: i
     return match.group(1) if match else "no result"
 
 
+ALGORITHM_PAGES = ["ddpg", "per-ddpg", "td3", "ppo", "dnper-ddpg"]
 OVERFLOWING_TABLES = ("[...doc.querySelectorAll('.md-typeset table')].filter(t => t.scrollWidth > "
                       "t.closest('.md-typeset__scrollwrap, .md-content__inner').clientWidth + 1).length")
 
 
 @needs_browser
-def test_no_table_of_the_reproduction_page_overflows_at_1280_pixels(server, site, tmp_path):
-    assert measured(server, site, "/reproduction/", "doc.querySelectorAll('.md-typeset table').length",
+@pytest.mark.parametrize("page", ["/reproduction/", *(f"/algorithms/{a}/" for a in ALGORITHM_PAGES)])
+def test_no_results_table_overflows_at_1280_pixels(server, site, tmp_path, page):
+    assert measured(server, site, page, "doc.querySelectorAll('.md-typeset table').length",
                     tmp_path) not in ("0", "no result")  # the page has tables, and the probe works
-    assert measured(server, site, "/reproduction/", OVERFLOWING_TABLES, tmp_path) == "0"
+    assert measured(server, site, page, OVERFLOWING_TABLES, tmp_path) == "0"
 
 
 @needs_browser
