@@ -100,7 +100,7 @@ def test_a_second_trainer_is_refused_while_one_runs(tmp_path):
         assert second.returncode == 2
         line = second.stderr.strip()
         assert len(line.splitlines()) == 1 and str(run) in line and f"process {proc.pid}" in line
-        tui = subprocess.run([sys.executable, "-m", "dnper_tui.app", "--resume", str(run)],
+        tui = subprocess.run([sys.executable, "-m", "dnper_tui.cli", "--resume", str(run)],
                              capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL)
         assert tui.returncode == 2 and f"process {proc.pid}" in tui.stderr and len(tui.stderr.strip().splitlines()) == 1
     finally:

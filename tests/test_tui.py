@@ -274,7 +274,7 @@ def test_80x24_every_panel_is_readable(tab):
     app.session.join(timeout=5)
     text = "\n".join(screen["lines"])
     titles = {"1": ["returns", "loss", "Q1, Q2 (L)", "episode 7, step 1,400"],
-              "2": ["priorities p", "P(rank) eq.12", "IS weights eq.13", "Rank-based replay", "slots 1-",
+              "2": ["priorities p", "P(rank) eq.12", "IS weights eq.13", "Rank-based replay", "slots 0-",
                     "^=batch", "W=next write"]}[tab]
     for title in titles:
         assert title in text, f"{title!r} missing from\n{text}"

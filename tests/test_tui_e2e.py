@@ -18,7 +18,7 @@ from dnper_edu.runs import load_checkpoint
 
 pytestmark = pytest.mark.skipif(shutil.which("tmux") is None and not os.environ.get("CI"),
                                 reason="needs tmux (.ci/run installs it)")
-TUI = f"{sys.executable} -m dnper_tui.app"
+TUI = f"{sys.executable} -m dnper_tui.cli"
 TINY = "--total-steps 100000 --hidden-sizes 32,32 --learning-starts 300"
 
 
@@ -105,8 +105,21 @@ def test_every_way_out_keeps_the_run(tmp_path, how, expected):
         term.close()
 
 
+def test_the_printed_resume_command_works_from_any_folder(tmp_path):
+    """Started with a relative --out, the app prints the run folder's absolute path: a new shell starts
+    in another folder, where ``--resume runs/NAME`` would not be found."""
+    term = Terminal(tmp_path, f"cd {tmp_path} && {TUI} --out relative/run {TINY}")
+    try:
+        wait_running(term)
+        term.keys("q")
+        assert term.exit_status() == 0
+        assert f"dnper-tui --resume {(tmp_path / 'relative' / 'run').resolve()}" in term.screen()
+    finally:
+        term.close()
+
+
 def test_ppo_is_refused_before_the_screen_opens(tmp_path):
-    result = subprocess.run([sys.executable, "-m", "dnper_tui.app", "--algo", "ppo", "--out", str(tmp_path / "r")],
+    result = subprocess.run([sys.executable, "-m", "dnper_tui.cli", "--algo", "ppo", "--out", str(tmp_path / "r")],
                             capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL)
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
@@ -297,7 +310,7 @@ def test_a_killed_window_or_session_ends_the_app(tmp_path, command):
 
 
 def _start_detached(run, stdin, stderr, stdout=subprocess.DEVNULL):
-    return subprocess.Popen([sys.executable, "-m", "dnper_tui.app", "--out", str(run), *TINY.split()],
+    return subprocess.Popen([sys.executable, "-m", "dnper_tui.cli", "--out", str(run), *TINY.split()],
                             stdin=stdin, stdout=stdout, stderr=stderr, start_new_session=True)
 
 
@@ -315,7 +328,7 @@ def test_a_pty_closed_under_it_ends_the_app(tmp_path):
 
         fcntl.ioctl(0, termios.TIOCSCTTY, 0)
 
-    proc = subprocess.Popen([sys.executable, "-m", "dnper_tui.app", "--out", str(run), *TINY.split()],
+    proc = subprocess.Popen([sys.executable, "-m", "dnper_tui.cli", "--out", str(run), *TINY.split()],
                             stdin=slave, stdout=slave, stderr=slave, start_new_session=True, preexec_fn=own_terminal)
     os.close(slave)
     try:

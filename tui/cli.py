@@ -97,6 +97,18 @@ def check_before_start(args: argparse.Namespace) -> tuple[Any, str | None, str |
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from .lifeline import hold_signals, release_signals
+
+    # before any thread exists (NumPy's, Textual's): every thread inherits the block (see dnper_tui.lifeline)
+    held = hold_signals()
+    try:
+        return _run(argv, held)
+    finally:
+        if held:
+            release_signals()
+
+
+def _run(argv: Sequence[str] | None, held: bool) -> int:
     args = build_parser().parse_args(argv)
     if wants_portable(args):  # before torch and NumPy load: that is when the kernels are chosen
         from dnper_edu.portable import enable
@@ -114,10 +126,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
         print(f"dnper-tui: error: {err}", file=sys.stderr)
         return 2
-    from .lifeline import Lifeline
+    from .lifeline import Lifeline, hold_signals_again
 
+    if held:
+        hold_signals_again()  # (the session started multiprocessing's resource tracker, which unblocks them)
     app = DnperTui(session)
-    app.lifeline = Lifeline(app, session)  # a terminal that goes away still ends the app, the run kept
+    app.lifeline = Lifeline(app, session, held=held)  # a terminal that goes away still ends the app, the run kept
     try:
         status = app.run()
     finally:
@@ -131,6 +145,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     meta = app.model.meta
     folder = meta.run_dir if meta else (resume or run_dir)
     if folder and (Path(folder) / "checkpoint.pt").exists():
+        folder = Path(folder).resolve()  # the commands work from any folder, as a new shell starts elsewhere
         tui, edu = runnable("dnper-tui"), runnable("dnper-edu")
         print(f"run folder: {folder}   (resume: {tui} --resume {folder}, or {edu} train --resume {folder}; "
               f"plot: {edu} plot {folder})")
@@ -139,3 +154,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if app.model.failed:
         print(f"dnper-tui: error: {app.model.failed}", file=sys.stderr)
     return int(status or app.exit_status or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

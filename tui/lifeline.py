@@ -6,13 +6,18 @@ that was closed), that writer blocks or dies, the queue fills, and the main thre
 the next frame: the asyncio event loop, and every handler it would run, never come back. A `Lifeline`
 does not depend on that loop:
 
-* SIGHUP and SIGTERM get plain signal handlers (they run in the main thread between two bytecodes, also
-  while it waits on that queue) that ask the app to quit the usual way and start the ending below;
+* SIGHUP and SIGTERM are taken by a thread of the lifeline's own, with ``sigwait``: the command blocks
+  them (`hold_signals`) before any other thread starts, so every thread inherits the block and the kernel
+  delivers them to none (a plain Python handler runs only in the main thread, and only when the signal
+  reaches that thread: delivered to Textual's writer thread, it waited for a main thread stuck on the
+  queue). That thread asks the app to quit the usual way and starts the ending below. Where there is no
+  ``pthread_sigmask`` (Windows) plain handlers are used;
 * a watch thread starts the ending on its own when Textual's writer thread has died (its output is
   broken), or when the main thread has not drawn for ``stall`` seconds while the writer's queue is full;
 * the ending, in that thread: ask training to stop (it writes its checkpoint), wait until the training
-  side has ended, give the app ``grace`` seconds to leave the usual way (restoring the terminal, printing
-  the resume command), and if it has not, end the process with ``os._exit``.
+  side has ended (reading what it still sends, which no one else may be reading), give the app
+  ``grace`` seconds to leave the usual way (restoring the terminal, printing the resume command), and
+  if it has not, end the process with ``os._exit``.
 """
 
 from __future__ import annotations
@@ -27,12 +32,48 @@ from typing import Any
 HANGUP = getattr(signal, "SIGHUP", None)  # (Windows has none)
 
 
+def _signals() -> tuple[int, ...]:
+    return tuple(sig for sig in (signal.SIGTERM, HANGUP) if sig is not None)
+
+
+def hold_signals() -> bool:
+    """Block SIGTERM and SIGHUP in the calling thread, and so in every thread it starts later (call it in
+    the main thread before any other thread exists). False, and nothing blocked, without
+    ``pthread_sigmask`` or when another thread already runs. A child process inherits the block: it
+    calls `release_signals`."""
+    if not hasattr(signal, "pthread_sigmask") or _other_threads():
+        return False  # (a thread already running would not inherit the block: plain handlers then)
+    signal.pthread_sigmask(signal.SIG_BLOCK, _signals())
+    return True
+
+
+def _other_threads() -> bool:
+    """Whether this process already runs another thread (C ones included, as NumPy's BLAS pool, where the
+    system lists them)."""
+    try:
+        return len(os.listdir("/proc/self/task")) > 1
+    except OSError:
+        return threading.active_count() > 1
+
+
+def hold_signals_again() -> None:
+    """Block them again in this thread after something unblocked them (multiprocessing's resource tracker
+    does, in the thread that starts it), before that thread starts others."""
+    signal.pthread_sigmask(signal.SIG_BLOCK, _signals())
+
+
+def release_signals() -> None:
+    """Undo `hold_signals` in this thread (a training child process, which inherited the block)."""
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, _signals())
+
+
 class Lifeline:
     """Ends ``app`` and its training ``session`` when the terminal goes away (see the module's text)."""
 
     def __init__(self, app: Any, session: Any, grace: float = 2.5, stall: float = 10.0,
-                 check_every: float = 0.25) -> None:
-        self.app, self.session = app, session
+                 check_every: float = 0.25, held: bool = False) -> None:
+        self.app, self.session, self.held = app, session, held
         self.grace, self.stall, self.check_every = grace, stall, check_every
         self.status: int | None = None
         self.reason = ""
@@ -42,11 +83,17 @@ class Lifeline:
         self.leaving = False  # set by the app when it leaves the usual way
 
     def install(self) -> None:
-        """Take SIGHUP and SIGTERM (from the main thread) and start the watch."""
-        for sig in (signal.SIGTERM, HANGUP):
-            if sig is not None:
-                signal.signal(sig, self._on_signal)
+        """Take SIGHUP and SIGTERM (plain handlers, and a thread with ``sigwait`` if `hold_signals` blocked
+        them) and start the watch."""
+        for sig in _signals():  # (also with the thread: a thread that missed the block still cannot kill us)
+            signal.signal(sig, self._on_signal)
+        if self.held:
+            threading.Thread(target=self._take_signals, name="dnper-signals", daemon=True).start()
         self._thread.start()
+
+    def _take_signals(self) -> None:
+        while True:
+            self._on_signal(signal.sigwait(_signals()), None)
 
     def beat(self) -> None:
         """The main thread is alive and drawing (called at every refresh)."""
@@ -86,8 +133,17 @@ class Lifeline:
     def _finish(self) -> None:
         with contextlib.suppress(Exception):
             self.session.stop()  # training stops at its next step and writes its checkpoint
-        with contextlib.suppress(Exception):
-            self.session.join(timeout=60)
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline:
+            # the training side hands its last events over before it ends; with the main thread stuck,
+            # nobody else reads them, their pipe fills and the child would wait on it for ever: read them here
+            with contextlib.suppress(Exception):
+                self.session.poll()
+            try:
+                if self.session.join(timeout=0.1):
+                    break
+            except Exception:
+                break
         time.sleep(self.grace)  # the usual way out, if it can: the terminal restored, the resume command shown
         with contextlib.suppress(Exception):
             self.session.terminate()

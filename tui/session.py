@@ -289,6 +289,9 @@ def _child(config_dict: dict | None, run_dir: str | None, resume: str | None, pa
         signal.signal(signal.SIGHUP, signal.SIG_IGN)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, lambda signum, frame: control.stop())
+    from .lifeline import release_signals
+
+    release_signals()  # the app blocked SIGTERM and SIGHUP for its threads (and so for us): take them here
     parent = os.getppid()
 
     def watch_parent() -> None:  # the app died without a word (SIGKILL): stop and save, do not train on alone
@@ -369,7 +372,7 @@ def _quiet_resource_tracker(log_path: str) -> None:
     standard error in the training log, so that the warning never lands on the terminal."""
     from multiprocessing import resource_tracker
 
-    fd = os.open(log_path, os.O_WRONLY | os.O_APPEND | os.O_CREAT)
+    fd = os.open(log_path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
     saved = os.dup(2)
     try:
         os.dup2(fd, 2)

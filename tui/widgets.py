@@ -340,7 +340,7 @@ class BufferStrip(Static):
             return  # not laid out yet: drawn again on resize
         width = self.size.width - 2
         text = Text(no_wrap=True, overflow="ellipsis")
-        text.append(f"slots 1-{capacity:,} ({capacity / width:.0f}/col): ", style="bold")
+        text.append(f"slots 0-{capacity - 1:,} ({capacity / width:.0f}/col): ", style="bold")
         text.append("tall=high p " if priorities is not None else "tall=new ")
         text.append("^", style="bold red")
         text.append("=batch ")
@@ -454,7 +454,7 @@ class StepTable(DataTable):
 
 class RowDetail(Static):
     """The selected row's targets redone with its numbers: eq. 8 and 9 (eq. 3 for one critic), the target
-    actions they were evaluated at, and whether the slot was drawn twice."""
+    actions they were evaluated at, and how many times the slot was drawn."""
 
     def show(self, trace: dict, i: int | None) -> None:
         if i is None:
@@ -466,6 +466,8 @@ class RowDetail(Static):
         text.append(f"slot {cell(trace, 'indices', i)}{rank}: ", style="bold")
         text.append(actions + "\n")
         text.append("\n".join(targets), style="cyan")
-        if int((trace["indices"] == trace["indices"][i]).sum()) > 1:
-            text.append("\nthis slot is in the batch twice: each copy has its own target noise", style="dim")
+        copies = int((trace["indices"] == trace["indices"][i]).sum())
+        if copies > 1:
+            times = "twice" if copies == 2 else f"{copies} times"
+            text.append(f"\nthis slot is in the batch {times}: each copy has its own target noise", style="dim")
         self.update(text)
