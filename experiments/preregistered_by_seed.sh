@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# The pre-registered experiment (experiments/preregistration.md), for a machine whose sessions end every few
+# hours: seed by seed, both arms of a seed in turn, and each finished cell's logs (not its checkpoint) copied
+# into results/preregistered/cells/ and committed at once, so that an ended session loses only the cells it
+# was running. Run one loop per core, each with its own seeds and grid folder:
+#
+#   SRC=/path/to/a/worktree/at/the/experiment's/commit experiments/preregistered_by_seed.sh a 5 6 7 8 9 &
+#   SRC=... experiments/preregistered_by_seed.sh b 10 11 12 13 14 &
+#
+# SRC is a checkout of the commit the cells run at (git worktree add ../prereg-src 3efef97); the runs use its
+# code and budgets. Finished cells are skipped, a started one resumes from its checkpoint.
+set -uo pipefail
+cd "$(dirname "$0")/.."
+name=$1; shift
+SRC=${SRC:?set SRC to a checkout of the experiment commit}
+GRID=${GRID:-../runs/prereg-$name}
+for seed in "$@"; do
+  PYTHONPATH="$SRC" .venv/bin/python -m dnper_edu.cli compare --algos dnper,dnper-uniform \
+    --envs LunarLanderContinuous-v3 --seeds "$seed" --budgets "$SRC/experiments/budgets.json" \
+    --out "$GRID" --workers 1 --quiet
+  for arm in dnper dnper-uniform; do
+    src=$GRID/LunarLanderContinuous-v3/$arm/seed$seed
+    dst=results/preregistered/cells/LunarLanderContinuous-v3/$arm/seed$seed
+    [ -f "$src/summary.json" ] || { echo "seed $seed $arm did not finish" >&2; continue; }
+    mkdir -p "$dst" && cp "$src"/*.json "$src"/*.csv "$dst"/
+    for try in 1 2 3 4 5 6 7 8 9 10; do  # (another loop, or a person, may hold git's index for a moment)
+      git add "$dst" && git commit -q -m "Pre-registered experiment: $arm seed $seed on LunarLanderContinuous-v3 finished" -- "$dst" && break
+      sleep 7
+    done
+  done
+done
