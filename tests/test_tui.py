@@ -316,6 +316,26 @@ def test_the_rate_restarts_when_training_resumes():
     assert model.steps_per_second() == pytest.approx(300)
 
 
+def test_single_steps_do_not_become_the_rate_shown_after_them():
+    """n, n, n, then space: the header showed "~4 steps/s" (one step per key press) until a new rate came."""
+    from dnper_tui.app import Model
+    from dnper_tui.session import BufferSnapshot
+
+    model = Model()
+    fields = {f: None for f in BufferSnapshot.__dataclass_fields__}
+
+    def snap(t, step):
+        return BufferSnapshot(**(fields | {"wall_time": t, "step": step}))
+
+    model.apply(snap(0.0, 1000))
+    model.apply(snap(1.0, 1300))
+    model.restart_rate()  # paused: 300 steps/s is the rate to show meanwhile
+    for k in range(1, 9):  # eight presses of n, half a second apart
+        model.apply(snap(60.0 + k / 2, 1300 + k))
+    model.restart_rate()
+    assert model.last_rate == pytest.approx(300)
+
+
 def test_the_help_text_is_paragraphs_the_screen_wraps():
     from dnper_tui.help import _prose
 

@@ -25,6 +25,10 @@ def format_eta(seconds: float) -> str:
     return f"{hours}:{minutes:02d}:{secs:02d}" if hours else f"{minutes}:{secs:02d}"
 
 
+
+#: the fewest steps a measured rate must span to be shown after a pause (n's single steps do not)
+RATE_MIN_STEPS = 100
+
 class Model:
     """What the UI knows, built only from the session's events."""
 
@@ -89,8 +93,11 @@ class Model:
             self._rate.append((item.wall_time, item.step))
 
     def restart_rate(self) -> None:
-        """Forget the rate's window (training resumes after a pause); the last rate is kept to show meanwhile."""
-        self.last_rate = self.steps_per_second() or self.last_rate
+        """Forget the rate's window (training resumes after a pause); the last rate is kept to show meanwhile,
+        if it was measured over a run of steps (single steps with n, one per key press, are not a rate)."""
+        rate = self.steps_per_second()
+        if rate and self._rate[-1][1] - self._rate[0][1] >= RATE_MIN_STEPS:
+            self.last_rate = rate
         self._rate.clear()
 
     def steps_per_second(self) -> float | None:
