@@ -347,13 +347,18 @@ def test_chapter_output_never_breaks_inside_a_word_at_1280_pixels(server, site, 
     assert int(total) > 5 and broken == "0"
 
 
+def restyled(site: Path, name: str, page: str, css: str) -> str:
+    """A copy of the built ``page`` with ``css`` added, served as ``/name/`` (a probe that must fail)."""
+    copy = site / name / "index.html"
+    copy.parent.mkdir(exist_ok=True)
+    copy.write_text((site / page / "index.html").read_text().replace("</head>", f"<style>{css}</style></head>", 1))
+    return f"/{name}/"
+
+
 @needs_browser
 def test_the_output_check_sees_a_break_all(server, site, tmp_path):
-    page = site / "_breaks" / "index.html"
-    page.parent.mkdir(exist_ok=True)
-    html = (site / "chapters" / "01_ddpg" / "index.html").read_text()
-    page.write_text(html.replace("</head>", "<style>.jupyter-wrapper .jp-OutputArea-output pre "
-                                           "{ word-break: break-all !important; }</style></head>", 1))
+    restyled(site, "_breaks", "chapters/01_ddpg", ".jupyter-wrapper .jp-OutputArea-output pre "
+             "{ word-break: break-all !important; }")
     broken, total = measured(server, site, "/_breaks/", BROKEN_OUTPUT, tmp_path).split("/")
     assert int(broken) == int(total) > 5
 
@@ -376,11 +381,7 @@ def test_on_a_phone_no_equation_tag_overlaps_its_formula(server, site, tmp_path,
 
 @needs_browser
 def test_the_tag_check_sees_a_tag_drawn_over_its_formula(server, site, tmp_path):
-    page = site / "_tags" / "index.html"
-    page.parent.mkdir(exist_ok=True)
-    html = (site / "theory" / "ddpg" / "index.html").read_text()
-    page.write_text(html.replace("</head>", "<style>.katex-display .tag { position: absolute !important; "
-                                           "display: inline !important; left: 0 !important; top: 0 !important; "
-                                           "right: auto !important; }</style></head>", 1))
+    restyled(site, "_tags", "theory/ddpg", ".katex-display .tag { position: absolute !important; display: inline "
+             "!important; left: 0 !important; top: 0 !important; right: auto !important; }")
     overlapping, _ = measured(server, site, "/_tags/", OVERLAPPING_TAGS, tmp_path, width=390).split("/")
     assert int(overlapping) >= 1

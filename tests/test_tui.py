@@ -296,16 +296,17 @@ def test_resume_takes_a_new_length_and_refuses_other_settings(tmp_path, capsys):
     assert session.trainer.config.total_steps == 500  # the finished 300-step run goes on to 500
 
 
-def test_the_rate_restarts_when_training_resumes():
-    from dnper_tui.app import Model
+def snap(t: float, step: int):
+    """A buffer snapshot that says only when (wall time) and at which step it was taken."""
     from dnper_tui.session import BufferSnapshot
 
+    return BufferSnapshot(**({f: None for f in BufferSnapshot.__dataclass_fields__} | {"wall_time": t, "step": step}))
+
+
+def test_the_rate_restarts_when_training_resumes():
+    from dnper_tui.app import Model
+
     model = Model()
-    fields = {f: None for f in BufferSnapshot.__dataclass_fields__}
-
-    def snap(t, step):
-        return BufferSnapshot(**(fields | {"wall_time": t, "step": step}))
-
     model.apply(snap(0.0, 0))
     model.apply(snap(1.0, 300))
     assert model.steps_per_second() == pytest.approx(300)
@@ -319,14 +320,8 @@ def test_the_rate_restarts_when_training_resumes():
 def test_single_steps_do_not_become_the_rate_shown_after_them():
     """n, n, n, then space: the header showed "~4 steps/s" (one step per key press) until a new rate came."""
     from dnper_tui.app import Model
-    from dnper_tui.session import BufferSnapshot
 
     model = Model()
-    fields = {f: None for f in BufferSnapshot.__dataclass_fields__}
-
-    def snap(t, step):
-        return BufferSnapshot(**(fields | {"wall_time": t, "step": step}))
-
     model.apply(snap(0.0, 1000))
     model.apply(snap(1.0, 1300))
     model.restart_rate()  # paused: 300 steps/s is the rate to show meanwhile
