@@ -17,7 +17,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from .config import Config, field_help, setting_help
+from .config import Config, field_help, setting_field, setting_help
 from .control import Control
 from .errors import ConfigError, DnperError, require_extra
 
@@ -25,6 +25,11 @@ PROG = "dnper-edu"
 
 #: option names that differ from the config field name
 ALIASES = {"env_id": "env"}
+
+
+def option_flag(name: str) -> str:
+    """The command-line option of a `Config` setting: ``--buffer-size`` for ``buffer_size``, ``--env``."""
+    return "--" + ALIASES.get(name, name).replace("_", "-")
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -38,7 +43,7 @@ def add_config_options(parser: argparse.ArgumentParser) -> None:
     """One option per config field (``--buffer-size``, ``--env``, ...), all optional."""
     group = parser.add_argument_group("settings (see docs: every default and why)")
     for f in dataclasses.fields(Config):
-        flag = "--" + ALIASES.get(f.name, f.name).replace("_", "-")
+        flag = option_flag(f.name)
         if str(f.type).startswith("bool"):  # a switch: --portable
             group.add_argument(flag, dest=f.name, default=None, action="store_const", const="true",
                                help=f"{field_help(f.name)} [a switch; default off]")
@@ -59,14 +64,10 @@ def config_from_args(args: argparse.Namespace, base: dict[str, Any] | None = Non
     return Config.from_dict(values)
 
 
-def _field(name: str) -> dataclasses.Field:
-    return {f.name: f for f in dataclasses.fields(Config)}[name]
-
-
 def parse_setting(f: dataclasses.Field, raw: str) -> Any:
     """Turn an option's text into the field's type; a bad text names the option."""
     t = str(f.type)
-    option = "--" + ALIASES.get(f.name, f.name).replace("_", "-")
+    option = option_flag(f.name)
     if "None" in t and raw.lower() == "none":
         return None
     try:
@@ -194,7 +195,7 @@ def resume_total_steps(args: argparse.Namespace) -> int | None:
             f"--resume continues a run with its own settings; only --total-steps may change "
             f"(got --{sorted(overrides - {'total_steps'})[0].replace('_', '-')})"
         )
-    return int(parse_setting(_field("total_steps"), args.total_steps)) if args.total_steps else None
+    return int(parse_setting(setting_field("total_steps"), args.total_steps)) if args.total_steps else None
 
 
 def cmd_train(args: argparse.Namespace) -> int:

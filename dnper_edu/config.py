@@ -59,7 +59,8 @@ class Config:
         (128, 128), "hidden layer widths of actor and critics (not given by the paper)"
     )
     learning_starts: int = _setting(
-        1_000, "random-action steps before the first update (paper's Table I: t > S)", ge=1
+        1_000, "random-action steps before the first update (ours; the paper's Table I waits until t > S, "
+        "its buffer size)", ge=1
     )
     noise: str = _setting("ou", "exploration noise of eq. 1", choices=("ou", "gaussian"))
     noise_sigma: float = _setting(0.2, "exploration noise scale, in units of the action half-range", ge=0.0)
@@ -167,21 +168,25 @@ class Config:
         return dataclasses.replace(self, **changes)
 
 
+def setting_field(name: str) -> dataclasses.Field:
+    """The dataclass field of one setting of `Config` (its type, default, help and rules)."""
+    return {f.name: f for f in dataclasses.fields(Config)}[name]
+
+
 def field_help(name: str) -> str:
     """The help text of one setting, written once in its field (``Config``'s ``metadata["help"]``):
     the CLI's ``--help`` and the API page (``docs/griffe_config.py``) both show it."""
-    return {f.name: f for f in dataclasses.fields(Config)}[name].metadata["help"]
+    return setting_field(name).metadata["help"]
 
 
 def setting_allowed(name: str) -> str:
     """What a setting accepts, from its field's rules: ``an integer > 0``, ``one of ou, gaussian``."""
-    return _allowed({f.name: f for f in dataclasses.fields(Config)}[name])
+    return _allowed(setting_field(name))
 
 
 def setting_help(name: str) -> str:
     """The help string of one setting, with its allowed values and default (the CLI's ``--help``)."""
-    f = {f.name: f for f in dataclasses.fields(Config)}[name]
-    return f"{field_help(name)} [{_allowed(f)}; default {format_setting(f.default)}]"
+    return f"{field_help(name)} [{setting_allowed(name)}; default {format_setting(setting_field(name).default)}]"
 
 
 def format_setting(value: Any) -> str:

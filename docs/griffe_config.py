@@ -14,11 +14,10 @@ CONFIG_PATH = "dnper_edu.config.Config"
 
 def field_docstring(name: str) -> str:
     """What the API page says about one setting: its help, then what it accepts and its default."""
-    from dnper_edu.cli import ALIASES
-    from dnper_edu.config import Config, field_help, format_setting, setting_allowed
+    from dnper_edu.cli import option_flag
+    from dnper_edu.config import field_help, format_setting, setting_allowed, setting_field
 
-    f = {f.name: f for f in dataclasses.fields(Config)}[name]
-    option = "--" + ALIASES.get(name, name).replace("_", "-")
+    f, option = setting_field(name), option_flag(name)
     allowed = setting_allowed(name) + (" or `none`" if "None" in str(f.type) else "")
     return (f"{field_help(name)}\n\nAccepts {allowed}; default `{format_setting(f.default)}`; "
             f"on the command line `{option}`.")

@@ -87,24 +87,20 @@ def _cell(text: str) -> str:
 
 def settings_table(algo: str) -> str:
     """The settings an algorithm uses, with its defaults and each field's help (`Config`), as Markdown."""
-    import dataclasses
 
     from dnper_edu.algorithms import ALGORITHMS
-    from dnper_edu.cli import ALIASES
-    from dnper_edu.config import Config, field_help, format_setting
+    from dnper_edu.cli import option_flag
+    from dnper_edu.config import field_help, format_setting, setting_field
 
     if algo == "ppo":
         return ppo_settings_table()
-    fields = {f.name: f for f in dataclasses.fields(Config)}
     rows = ["| setting | option | default | what it is |", "|---|---|---|---|"]
     for name in PAGE_SETTINGS[algo]:
-        option = "--" + ALIASES.get(name, name).replace("_", "-")
-        rows.append(f"| `{name}` | `{option}` | `{format_setting(fields[name].default)}` | "
+        rows.append(f"| `{name}` | `{option_flag(name)}` | `{format_setting(setting_field(name).default)}` | "
                     f"{_cell(field_help(name))} |")
     spec = ALGORITHMS[algo]
     for name, attr in SPEC_SETTINGS.items():
-        option = "--" + name.replace("_", "-")
-        rows.append(f"| `{name}` | `{option}` | `{format_setting(getattr(spec, attr))}` ({algo}'s own) | "
+        rows.append(f"| `{name}` | `{option_flag(name)}` | `{format_setting(getattr(spec, attr))}` ({algo}'s own) | "
                     f"{_cell(field_help(name))} |")
     return "\n".join(rows)
 

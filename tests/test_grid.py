@@ -90,6 +90,10 @@ def test_compare_then_report_then_rerun_skips_finished_cells(tmp_path, capsys):
     assert (grid / "report" / "figure6_Pendulum-v1.png").stat().st_size > 10_000
     results = json.loads((grid / "report" / "results.json").read_text())
     assert set(results["envs"]["Pendulum-v1"]["runs"]) == {"ddpg", "dnper", "ppo"}
+    # an algorithm page's table for each algorithm the grid ran, and none (not a header alone) for the others
+    assert sorted(p.name for p in (grid / "report").glob("algorithm_*.md")) == [
+        "algorithm_ddpg.md", "algorithm_dnper.md", "algorithm_ppo.md"]
+    assert "| Pendulum-v1 | 2 |" in (grid / "report" / "algorithm_ddpg.md").read_text()
     assert [v["baseline"] for v in results["envs"]["Pendulum-v1"]["comparisons"]] == ["ddpg", "ppo"]
     assert (grid / "report" / "summary.md").read_text().startswith("**The paper's claims, judged by the paired rule**")
     assert main(["eval", str(grid / "Pendulum-v1" / "dnper" / "seed1"), "--episodes", "1"]) == 0

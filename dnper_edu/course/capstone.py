@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -187,6 +187,17 @@ class Nets:
     critics_target: torch.nn.Module
     actor_optimizer: torch.optim.Optimizer
     critic_optimizer: torch.optim.Optimizer
+    actor_parameters: list[torch.Tensor] = field(init=False)
+    """``list(actor.parameters())``, listed once: what ``loss.backward(inputs=...)`` of eq. 4 needs."""
+    target_parameters: list[torch.Tensor] = field(init=False)
+    r"""Every $\theta'$ of eq. 5-6: the parameters of ``actor_target``, then of ``critics_target``."""
+    online_parameters: list[torch.Tensor] = field(init=False)
+    r"""Every $\theta$ of eq. 5-6, in the same order: the parameters of ``actor``, then of ``critics``."""
+
+    def __post_init__(self) -> None:  # (walking a module's parameters takes time: once, not every update)
+        self.actor_parameters = list(self.actor.parameters())
+        self.target_parameters = [*self.actor_target.parameters(), *self.critics_target.parameters()]
+        self.online_parameters = [*self.actor.parameters(), *self.critics.parameters()]
 
 
 def nets_of(agent: Agent) -> Nets:
@@ -455,6 +466,7 @@ class SolutionRankReplay:
         self.priority = np.zeros(capacity)
         self.max_priority = 1.0
         self.size = self.pos = 0
+        self.cum = np.cumsum(np.arange(1, capacity + 1, dtype=np.float64) ** -alpha)  # sum_{i<=k} i^-alpha, once
 
     def add(self, obs, action, reward, next_obs, terminated) -> int:
         slot = self.pos
@@ -468,8 +480,7 @@ class SolutionRankReplay:
     def sample(self, batch_size: int, beta: float, rng: np.random.Generator) -> dict[str, Any]:
         n = self.size
         order = np.lexsort((np.arange(n), -self.priority[:n]))  # rank 1 first, ties by slot
-        d_alpha = np.arange(1, n + 1, dtype=np.float64) ** -self.alpha
-        cum = np.cumsum(d_alpha)
+        cum = self.cum[:n]  # the first n cumulative sums are those of n stored
         u = (np.arange(batch_size) + rng.random(batch_size)) / batch_size  # one draw per segment
         rank_index = np.minimum(np.searchsorted(cum, u * cum[-1], side="right"), n - 1)
         probabilities = (rank_index + 1.0) ** -self.alpha / cum[-1]  # eq. 12
@@ -481,10 +492,10 @@ class SolutionRankReplay:
                 "next_obs": self.next_obs[idx], "terminated": self.terminated[idx]}
 
     def update_priorities(self, indices: np.ndarray, priorities: np.ndarray) -> None:
-        for slot in np.unique(indices):
-            copies = priorities[indices == slot]
-            self.priority[slot] = copies.sum() / copies.size  # the mean of the copies
-        self.max_priority = max(self.max_priority, float(self.priority[np.unique(indices)].max()))
+        slots, copy_of = np.unique(indices, return_inverse=True)
+        sums = np.bincount(copy_of, weights=priorities)  # per slot, the sum of its copies' priorities ...
+        self.priority[slots] = sums / np.bincount(copy_of)  # ... over their number: the mean of the copies
+        self.max_priority = max(self.max_priority, float(self.priority[slots].max()))
 
 
 def solution_targets(reward, next_obs, terminated, actor_target, critics_target, gamma, noise_std, noise_clip,
@@ -516,12 +527,12 @@ def solution_update(nets: Nets, batch: Any, config: Config, generator: torch.Gen
     q_pi = nets.critics(batch.obs, nets.actor(batch.obs))
     loss_pi = -torch.minimum(q_pi[0], q_pi[1]).mean()  # eq. 4 on min(Q1, Q2)
     nets.actor_optimizer.zero_grad()
-    loss_pi.backward(inputs=list(nets.actor.parameters()))
+    loss_pi.backward(inputs=nets.actor_parameters)
     nets.actor_optimizer.step()
-    with torch.no_grad():  # eq. 5-6
-        for target, source in ((nets.actor_target, nets.actor), (nets.critics_target, nets.critics)):
-            for t, s in zip(target.parameters(), source.parameters(), strict=True):
-                t.mul_(1 - config.tau).add_(config.tau * s)
+    with torch.no_grad():  # eq. 5-6: theta' <- tau theta + (1 - tau) theta', every parameter in one call each
+        torch._foreach_mul_(nets.target_parameters, 1 - config.tau)  # (1 - tau) theta' ...
+        torch._foreach_add_(nets.target_parameters, nets.online_parameters, alpha=config.tau)  # ... + tau theta
+        # (the same as: for t, s in zip(target_parameters, online_parameters): t.mul_(1 - tau).add_(s, alpha=tau))
     return {"y1": y1, "y2": y2, "y": y, "q1": q[0].detach(), "q2": q[1].detach(), "critic_loss": loss_q.item(),
             "delta": delta, "priority": priority, "actor_loss": loss_pi.item()}
 

@@ -627,8 +627,12 @@ def write_report(grid_dir: str | Path, previous: str | Path | None = None) -> Pa
                                    "runs": {v: [{k: (Path(r[k]).relative_to(grid).as_posix() if k == "path" else r[k])
                                                  for k in r if k not in ("cell", "returns")} for r in runs]
                                             for v, runs in variants.items()}}
-    for variant in ["dnper", *BASELINES]:
-        (out / f"algorithm_{variant}.md").write_text(algorithm_table(variant, results["envs"], found))
+    for variant in ["dnper", *BASELINES]:  # (a page's table for each algorithm the grid ran: none for the others)
+        page = out / f"algorithm_{variant}.md"
+        if any(variant in env["stats"] for env in results["envs"].values()):
+            page.write_text(algorithm_table(variant, results["envs"], found))
+        else:
+            page.unlink(missing_ok=True)  # (an earlier report's, of a grid that had it)
     old = overlap_rates()
     rule_md = (f"The old rule, simulated with 5 seeds a side and no true difference, says *does not hold* "
                f"{old[DOES_NOT_HOLD]:.1%} of the time and *holds* {old[HOLDS]:.1%}; its percentile-bootstrap "
