@@ -22,11 +22,12 @@ the columns in which the notebook stepper and the terminal app's Step tab show i
 
 and per sample and action dimension, shape ``(B, act_dim)``: ``a1_next``, ``a2_next``, the target actions
 $a'_i = \mu'(s'_j) + N_{t_i}$ of eq. 8 and 9. Scalars: ``update``, ``algo``, ``beta``, ``gamma``,
-``critic_loss`` (eq. 2), ``actor_loss`` (eq. 4, ``None`` when the actor did not move).
+``critic_loss`` (eq. 2), ``actor_loss`` (eq. 4, ``None`` when the actor did not move), ``shared_noise``
+(True where both critics' target action is one and the same, TD3's single noise draw).
 
 `step_columns` lists the columns an algorithm has, each headed with *that algorithm's* equation: DDPG's
-single target is eq. 3 and its error eq. 7, DNPER-DDPG's targets eq. 8 and 9. Both viewers render this
-one table.
+single target is eq. 3 and its error eq. 7, DNPER-DDPG's targets eq. 8 and 9; TD3, which prioritises
+nothing, has no column for eq. 10's $\delta$ (its update never uses it). Both viewers render this one table.
 """
 
 from __future__ import annotations
@@ -60,6 +61,7 @@ def update_trace(
     discount = gamma * (1.0 - batch.terminated)
     return {
         "update": update, "algo": spec.name, "beta": beta, "gamma": gamma,
+        "shared_noise": two and spec.target_noise and not spec.independent_target_noise,
         "indices": batch.indices.copy(),
         "ranks": _array(batch.ranks), "probabilities": _array(batch.probabilities),
         "uniforms": _array(batch.uniforms), "weights": _array(batch.weights),
@@ -88,7 +90,8 @@ class Column:
 
 
 def step_columns(spec: AlgoSpec) -> list[Column]:
-    """The columns of ``spec``'s update, in the order of the computation, with its own equation numbers."""
+    """The columns of ``spec``'s update, in the order of the computation, with its own equation numbers: the
+    TD error where the algorithm has it (eq. 7, DDPG's; eq. 10 only where a priority is made of it)."""
     two, ranked = spec.n_critics == 2, spec.replay == "rank"
     columns = [Column("indices", "slot")]
     if ranked:
@@ -97,7 +100,9 @@ def step_columns(spec: AlgoSpec) -> list[Column]:
     if two:
         columns += [Column("q1_next", "Q1'", wide=True), Column("q2_next", "Q2'", wide=True),
                     Column("y1", "y1", "8"), Column("y2", "y2", "9"), Column("y", "y", "11"),
-                    Column("q1", "Q1"), Column("q2", "Q2"), Column("delta", "δ", "10")]
+                    Column("q1", "Q1"), Column("q2", "Q2")]
+        if spec.priority is not None:
+            columns.append(Column("delta", "δ", "10"))
     else:
         columns += [Column("q1_next", "Q'", wide=True), Column("y1", "y", "3"), Column("q1", "Q"),
                     Column("delta", "|δ|", "7")]
@@ -109,7 +114,8 @@ def step_columns(spec: AlgoSpec) -> list[Column]:
 def target_arithmetic(trace: dict[str, Any], i: int, digits: int = 4) -> list[str]:
     r"""Eq. 8 and 9 (eq. 3 for one critic) for sample ``i`` of a trace, with its numbers filled in,
     ``y1 = r + γ(1-d)·Q1' = -8.222 + 0.99 × -52.23 = -59.93``, one line per critic, so that a reader can redo
-    it; then the target actions the target critics were evaluated at, ``a1' = +0.5312``."""
+    it; then the target actions the target critics were evaluated at, ``a1' = +0.5312`` (one ``a'`` for both
+    critics where their noise is one draw, TD3's)."""
     lines = []
     r, discount = float(trace["reward"][i]), float(trace["discount"][i])
     two = trace.get("y2") is not None
@@ -117,6 +123,12 @@ def target_arithmetic(trace: dict[str, Any], i: int, digits: int = 4) -> list[st
         name, prime = (f"y{k}", f"Q{k}'") if two else ("y", "Q'")
         lines.append(f"{name} = r + γ(1-d)·{prime} = {r:.{digits}g} + {discount:.{digits}g} × "
                      f"{float(trace[f'q{k}_next'][i]):.{digits}g} = {float(trace[f'y{k}'][i]):.{digits}g}")
+    if two and trace.get("shared_noise"):
+        a = np.asarray(trace["a1_next"][i], dtype=np.float64)
+        shown = ", ".join(f"{x:+.{digits}g}" for x in a)
+        lines.append(f"at one target action for both, a' = {shown if a.size == 1 else '(' + shown + ')'} "
+                     "(μ'(s') + one clipped noise draw)")
+        return lines
     actions = []
     for k in (1, 2) if two else (1,):
         a = np.asarray(trace[f"a{k}_next"][i], dtype=np.float64)

@@ -109,7 +109,8 @@ def test_every_algorithm_steps_and_shows_only_its_own_columns(algo):
         if algo in ("ddpg", "per-ddpg"):
             assert "y 3" in headers and "|δ| 7" in headers and "y2 9" not in headers and "Q2" not in headers
             assert "y = r + γ(1-d)·Q' = " in s.path.value
-        else:
-            assert "y1 8" in headers and "y 11" in headers
+        else:  # td3: no eq. 10 (it prioritises nothing), and one target action for both critics
+            assert "y1 8" in headers and "y 11" in headers and "δ 10" not in headers
+            assert "at one target action for both, a' = " in s.path.value and "a2'" not in s.path.value
     finally:
         s.close()

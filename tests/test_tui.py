@@ -340,8 +340,8 @@ def test_the_help_text_is_paragraphs_the_screen_wraps():
 @pytest.mark.parametrize(("algo", "headers", "absent", "detail"), [
     ("ddpg", ["y 3", "|δ| 7", "Q"], ["rank", "y2 9", "p 14"], "y = r + γ(1-d)·Q' = "),
     ("per-ddpg", ["y 3", "rank", "p=|δ|+ε"], ["y2 9", "p 14"], "y = r + γ(1-d)·Q' = "),
-    ("td3", ["y1 8", "y2 9", "y 11"], ["rank", "P 12", "p 14"], "y2 = r + γ(1-d)·Q2' = "),
-    ("dnper", ["y1 8", "y2 9", "p 14", "W 13"], ["y 3"], "y1 = r + γ(1-d)·Q1' = "),
+    ("td3", ["y1 8", "y2 9", "y 11"], ["rank", "P 12", "p 14", "δ 10"], "at one target action for both, a' = "),
+    ("dnper", ["y1 8", "y2 9", "δ 10", "p 14", "W 13"], ["y 3"], "y1 = r + γ(1-d)·Q1' = "),
 ])
 def test_the_step_tab_says_what_each_algorithm_computes(algo, headers, absent, detail):
     session = ThreadSession(config=small(algo=algo), paused=True)
