@@ -6,9 +6,10 @@ import os
 import numpy as np
 import pytest
 
-from dnper_edu import Trainer
+from dnper_edu import Config, Trainer
 from dnper_edu.runs import load_checkpoint
 from dnper_tui.app import DnperTui, main
+from dnper_tui.model import Model, status_text
 from dnper_tui.session import ThreadSession, make_session
 from dnper_tui.widgets import StepTable
 
@@ -427,6 +428,9 @@ def test_smoothing_and_time_window_keys_change_the_plots():
     assert smooth["curve"] != plain["curve"]  # another moving average drawn
     assert min(window["xs"]) > 14_000 - 10_000 >= min(smooth["xs"])
     assert min(drawn["loss_window"]["xs"]) > 4_000
+    # the window is in every title (no toast to cover a plot); without it, in none
+    assert window["title"].startswith("last 10k: ") and drawn["loss_window"]["title"].startswith("last 10k: ")
+    assert "last 10k" not in smooth["title"]
 
 
 def test_before_the_trainer_is_built_only_help_and_quit_are_offered():
@@ -447,9 +451,43 @@ def test_before_the_trainer_is_built_only_help_and_quit_are_offered():
             for action in ("pause", "resume", "step", "checkpoint"):
                 assert app.check_action(action, ()) is False
             assert app.check_action("quit_training", ()) and app.check_action("help", ())
+            app.fresh_folder = True  # (a new run: nothing to save before its first step)
             await pilot.press("q")
+            await pilot.pause(0.1)
+            assert getattr(app.session, "abandoned", False)  # not stopped after the trainer is built
 
     asyncio.run(main())
+    assert "leaving: training had not started" in status_text(app.model, "stopping", 100).plain
+
+
+def test_the_header_fits_any_width_with_its_state_and_step_first():
+    """At 60 to 80 columns line 1 must not wrap over line 2: a shorter form, state and step kept."""
+    from dnper_edu.algorithms import resolve_spec
+    from dnper_tui.session import Started
+
+    config = Config(algo="dnper", env_id="LunarLanderContinuous-v3", replay="uniform")
+    model = Model()
+    model.apply(Started(config, resolve_spec(config), 12_345, 40, "/tmp/runs/dnper-LunarLanderContinuous-v3-s0", ()))
+    for width in range(58, 161, 3):
+        first, second = status_text(model, "stepping", width, queued=11).plain.split("\n")
+        assert len(second) <= width, (width, second)
+        assert "STEPPING +11" in first and "12,345/20,000" in first, (width, first)
+        if len(first) > width:  # only the last form may run over (the header's ellipsis cuts its end) ...
+            assert first.startswith("STEPPING"), (width, first)  # ... and it ends with the names, not the state
+    assert status_text(model, "running", 160).plain.startswith("dnper, uniform replay LunarLanderContinuous-v3 seed 0")
+
+
+def test_a_resumed_run_keeps_its_episode_and_its_saved_step():
+    from dnper_edu.algorithms import resolve_spec
+    from dnper_tui.session import Started
+
+    config = Config(algo="dnper", total_steps=5_000)
+    finished, going_on = Model(), Model()
+    finished.apply(Started(config, resolve_spec(config), 5_000, 25, "/tmp/runs/x", ()))  # ended after episode 25
+    going_on.apply(Started(config, resolve_spec(config), 3_000, 15, "/tmp/runs/x", ()))
+    assert finished.position() == (5_000, 25) and going_on.position() == (3_000, 16)
+    assert "(saved 5,000)" in status_text(finished, "done", 160).plain
+    assert "(saved 3,000)" in status_text(going_on, "paused", 160).plain
 
 
 def test_while_help_is_open_the_footer_offers_its_own_keys():
@@ -461,11 +499,31 @@ def test_while_help_is_open_the_footer_offers_its_own_keys():
         footer = screen_lines(app.export_screenshot())[-1]
         assert "esc close help" in footer and "q quit" in footer and "1 update" not in footer, footer
         help_text = str(app.screen.query_one("Static").render())
-        for field in ("last ep", "best ep", "eval", "ETA", "saved", "WARM-UP"):
+        for field in ("last ep", "best ep", "eval", "ETA", "saved", "WARM-UP", "+N queued", "~N steps/s",
+                      "- steps/s", "±", "scrolls"):
             assert field in help_text, field
         await pilot.press("escape")
 
     run_scripted(app, scenario)
+
+
+def test_the_help_scrolls_with_the_keys_it_names():
+    app = paused_app()
+
+    async def scenario(pilot):
+        await pilot.press("question_mark")
+        await pilot.pause(0.3)
+        box = app.screen.query_one("#help")
+        assert box.max_scroll_y > 0  # (at 80 x 20 it does not fit)
+        await pilot.press("pagedown")
+        await pilot.pause(0.2)
+        paged = box.scroll_y
+        await pilot.press("down")
+        await pilot.pause(0.2)
+        assert paged > 0 and box.scroll_y > paged, (paged, box.scroll_y)
+        await pilot.press("escape")
+
+    run_scripted(app, scenario, size=(80, 20))
 
 
 def test_tui_help_lists_only_the_algorithms_it_runs(capsys):
@@ -487,8 +545,26 @@ def test_a_lunar_lander_agent_line_wraps_in_a_narrow_panel_and_keeps_every_numbe
         assert shown in text
 
 
+@pytest.mark.parametrize("size", [(60, 20), (80, 20), (120, 20), (80, 24), (200, 50)])
+def test_at_every_usable_size_every_training_plot_has_rows_for_its_data(size):
+    from dnper_tui.widgets import LossPlot, QPlot, ReturnsPlot
+
+    app = DnperTui(ScriptedSession("dnper", steps=1400))
+    rows = {}
+
+    async def scenario(pilot):
+        await pilot.pause(0.3)
+        for plot in (ReturnsPlot, LossPlot, QPlot):
+            rows[plot.__name__] = app.query_one(plot).rows()
+        rows["too small"] = app.has_class("tiny")
+
+    run_scripted(app, scenario, size=size)
+    assert not rows.pop("too small")
+    assert min(rows.values()) >= 2, (size, rows)
+
+
 @pytest.mark.parametrize("algo", ["ddpg", "per-ddpg", "td3", "dnper"])
-@pytest.mark.parametrize("size", [(80, 24), (120, 40), (61, 17)])
+@pytest.mark.parametrize("size", [(80, 24), (120, 40), (61, 21)])
 def test_every_tab_of_every_algorithm_draws_without_an_error(algo, size):
     """(A snapshot shows whatever was drawn, a half-drawn screen too: here any error ends the test.)"""
     app = DnperTui(ScriptedSession(algo, steps=700))
@@ -500,3 +576,17 @@ def test_every_tab_of_every_algorithm_draws_without_an_error(algo, size):
             app.refresh_view()
 
     run_scripted(app, scenario, size=size)
+
+
+@pytest.mark.parametrize(("key", "status"), [("q", 0), ("ctrl+q", 0), ("ctrl+c", 130)])
+def test_ctrl_c_leaves_with_the_shells_status_for_an_interrupt(key, status):
+    app = paused_app()
+
+    async def main():
+        async with app.run_test(size=(100, 30)) as pilot:
+            await wait_for(pilot, lambda: app.model.paused_at is not None)
+            await pilot.press(key)
+            await pilot.pause(0.3)
+
+    asyncio.run(main())
+    assert (app.return_code or app.exit_status) == status  # (what dnper_tui.cli returns)

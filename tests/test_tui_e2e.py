@@ -79,7 +79,7 @@ def wait_running(term, past: int = 500) -> None:
     raise AssertionError(f"dnper-tui did not show a running training:\n{term.screen()}")
 
 
-@pytest.mark.parametrize(("how", "expected"), [("q", 0), ("C-q", 0), ("C-c", 0), ("SIGTERM", 143)])
+@pytest.mark.parametrize(("how", "expected"), [("q", 0), ("C-q", 0), ("C-c", 130), ("SIGTERM", 143)])
 def test_every_way_out_keeps_the_run(tmp_path, how, expected):
     run = tmp_path / "run"
     term = Terminal(tmp_path, f"{TUI} --out {run} {TINY}")
@@ -101,6 +101,39 @@ def test_every_way_out_keeps_the_run(tmp_path, how, expected):
                                   "--total-steps", str(state["counters"]["step"] + 300), "--quiet"],
                                  capture_output=True, text=True, timeout=300)
         assert resumed.returncode == 0, resumed.stderr
+    finally:
+        term.close()
+
+
+def test_keys_typed_before_the_first_frame_are_not_echoed_on_the_shell(tmp_path):
+    run = tmp_path / "run"
+    term = Terminal(tmp_path, f"{TUI} --out {run} {TINY}")
+    try:
+        term.keys("x", "y", "z")  # while Python imports torch: the terminal is still the shell's
+        time.sleep(0.5)
+        assert "xyz" not in term.screen()
+        wait_running(term)
+        term.keys("q")
+        assert term.exit_status() == 0
+        assert "xyz" not in term.screen()  # nor left on the shell's screen once the app is gone
+    finally:
+        term.close()
+
+
+def test_q_during_the_start_leaves_at_once_and_keeps_no_empty_run(tmp_path):
+    """q before training has started: the header says so at once, the app leaves without building the
+    trainer, and the new run folder, which would hold nothing but a step-0 checkpoint, is not kept."""
+    run = tmp_path / "run"
+    term = Terminal(tmp_path, f"{TUI} --out {run} {TINY}")
+    try:
+        term.wait_for(r"importing torch|building Pendulum", timeout=60)
+        term.keys("q")
+        pressed = time.time()
+        term.wait_for(r"leaving: training had not started|nothing was trained", timeout=5)
+        assert term.exit_status() == 0
+        assert time.time() - pressed < 3.0  # (it no longer waits for the trainer to be built)
+        assert not run.exists() and f"nothing was trained: the new run folder {run} was removed" in term.screen()
+        assert "--resume" not in term.screen()
     finally:
         term.close()
 

@@ -84,13 +84,15 @@ def trace(algo: str, update: int, step: int, batch: int = 64) -> dict[str, Any]:
     priority = None
     if ranked:
         priority = delta + r + 1e-6 if spec.priority == "dnper" else delta + 1e-6
+    shared = twin and spec.target_noise and not spec.independent_target_noise  # td3: one target action
+    a1_next = np.clip(2.0 * lcg(batch, 12) - 1.0, -1, 1)[:, None].astype(np.float32)
+    a2_next = a1_next.copy() if shared else np.clip(2.0 * lcg(batch, 13) - 1.0, -1, 1)[:, None].astype(np.float32)
     return {
         "update": update, "algo": algo, "beta": 0.5 + step / 10_000.0, "indices": indices, "ranks": ranks,
         "probabilities": probabilities, "uniforms": None if not ranked else (np.arange(batch) + 0.5) / batch,
         "weights": weights, "reward": r.astype(np.float32), "terminated": np.zeros(batch, dtype=np.float32),
         "gamma": 0.99, "discount": discount.astype(np.float32),
-        "a1_next": np.clip(2.0 * lcg(batch, 12) - 1.0, -1, 1)[:, None].astype(np.float32),
-        "a2_next": np.clip(2.0 * lcg(batch, 13) - 1.0, -1, 1)[:, None].astype(np.float32) if twin else None,
+        "shared_noise": shared, "a1_next": a1_next, "a2_next": a2_next if twin else None,
         "q1_next": q1_next.astype(np.float32), "q2_next": q2_next.astype(np.float32) if twin else None,
         "y1": y1.astype(np.float32), "y2": y2.astype(np.float32) if twin else None, "y": y.astype(np.float32),
         "q1": q1.astype(np.float32), "q2": q2.astype(np.float32) if twin else None,
@@ -199,6 +201,9 @@ class ScriptedSession:
 
     def terminate(self) -> None:
         self._alive = False
+
+    def abandon(self) -> None:
+        self.abandoned, self._alive = True, False
 
     def last_log_line(self) -> str:
         return ""

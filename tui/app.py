@@ -31,7 +31,8 @@ from .widgets import SMOOTHING, WINDOWS, View
 
 REFRESH_HZ = 4.0
 NARROW = 100  # columns under which panels stack
-SMALLEST = (60, 16)  # columns, rows: below, the app says the terminal is too small
+SHORT = 24  # rows under which the agent's drawing gives its rows to the plots
+SMALLEST = (60, 20)  # columns, rows: below, the app says the terminal is too small (every plot gets rows)
 
 
 class DnperTui(App):
@@ -40,7 +41,8 @@ class DnperTui(App):
     CSS_PATH = "app.tcss"
     TITLE = "dnper-tui"
     ENABLE_COMMAND_PALETTE = False
-    BINDINGS = [
+    BINDINGS = [  # (q first: a narrow footer cuts the last ones, and leaving must always show)
+        Binding("q", "quit_training", "quit"),
         Binding("space", "pause", "pause"),
         Binding("space", "resume", "resume"),
         Binding("n", "step", "1 update"),
@@ -51,8 +53,8 @@ class DnperTui(App):
         Binding("2", "tab('buffer')", "buffer", show=False),
         Binding("3", "tab('step')", "step", show=False),
         Binding("question_mark,h,f1", "help", "help", key_display="?"),
-        Binding("q", "quit_training", "quit"),
-        Binding("ctrl+q,ctrl+c", "quit_training", "quit", show=False, priority=True),
+        Binding("ctrl+q", "quit_training", "quit", show=False, priority=True),
+        Binding("ctrl+c", "interrupt", "quit", show=False, priority=True),
     ]
 
     def __init__(self, session: Any, **kwargs: Any) -> None:
@@ -64,6 +66,7 @@ class DnperTui(App):
         self.stopping = False
         self.exit_status = 0
         self.queued_steps = 0  # n presses not yet run
+        self.fresh_folder = False  # the run folder was made by this start: nothing in it to keep before a step
         self._step_in_flight = False
         self._dirty = True
 
@@ -90,6 +93,7 @@ class DnperTui(App):
 
     def _fit(self, width: int, height: int) -> None:
         self.set_class(width < NARROW, "narrow")
+        self.set_class(height < SHORT, "short")
         small = width < SMALLEST[0] or height < SMALLEST[1]
         if small != self.has_class("tiny"):
             self.set_class(small, "tiny")
@@ -168,9 +172,8 @@ class DnperTui(App):
         self._changed()
 
     def action_window(self) -> None:
-        """All steps, or the last 10 000."""
+        """All steps, or the last 10 000 (each plot's title then begins "last 10k:")."""
         self.view.window = WINDOWS[(WINDOWS.index(self.view.window) + 1) % len(WINDOWS)]
-        self.notify("every step" if self.view.window is None else f"the last {self.view.window:,} steps", timeout=2)
         self._changed()
 
     def action_tab(self, tab: str) -> None:
@@ -187,16 +190,26 @@ class DnperTui(App):
     async def action_quit(self) -> None:  # Textual's own quit (the command palette, ...): keep the run
         await self.action_quit_training()
 
-    async def action_help_quit(self) -> None:
+    async def action_help_quit(self) -> None:  # Textual's own Ctrl+C binding
+        await self.action_interrupt()
+
+    async def action_interrupt(self) -> None:
+        """Ctrl+C: leave as q does, with the shell's status for an interrupted command (130)."""
+        if not self.model.failed and not self.stopping:
+            self.exit_status = 130
         await self.action_quit_training()
 
     async def action_quit_training(self) -> None:
-        """Stop training at its next safe point (it writes a checkpoint), then leave."""
+        """Stop training at its next safe point (it writes a checkpoint), then leave. Before training has
+        started, a new run has nothing to save: its start is abandoned at once."""
         if self.stopping:
             return
         self.stopping = True
         self.queued_steps = 0
-        self.session.stop()
+        if self.model.meta is None and self.fresh_folder:
+            self.session.abandon()
+        else:
+            self.session.stop()
         self.refresh_bindings()
         self._draw_status()
         # leave as soon as the training side says it has finished (after its checkpoint), or has died

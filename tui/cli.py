@@ -7,6 +7,7 @@ before Textual, torch or gymnasium are imported.
 from __future__ import annotations
 
 import argparse
+import shutil
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -87,6 +88,7 @@ def check_before_start(args: argparse.Namespace) -> tuple[Any, str | None, str |
     resolve_spec(config)  # conflicting settings
     make_env(config.env_id).close()
     run_dir = args.out or default_run_dir(config)
+    args.fresh_folder = not Path(run_dir).exists()  # made by this start: removed if nothing is trained
     if (Path(run_dir) / "config.json").exists():
         RunDir(run_dir).create(config)  # raises: the folder already holds a run
     try:
@@ -97,13 +99,15 @@ def check_before_start(args: argparse.Namespace) -> tuple[Any, str | None, str |
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from .lifeline import hold_signals, release_signals
+    from .lifeline import hide_typing, hold_signals, release_signals, restore_typing
 
     # before any thread exists (NumPy's, Textual's): every thread inherits the block (see dnper_tui.lifeline)
     held = hold_signals()
+    hide_typing()  # keys typed during the start are not echoed on the shell (Textual reads them)
     try:
         return _run(argv, held)
     finally:
+        restore_typing()
         if held:
             release_signals()
 
@@ -131,6 +135,7 @@ def _run(argv: Sequence[str] | None, held: bool) -> int:
     if held:
         hold_signals_again()  # (the session started multiprocessing's resource tracker, which unblocks them)
     app = DnperTui(session)
+    app.fresh_folder = resume is None and getattr(args, "fresh_folder", False)
     app.lifeline = Lifeline(app, session, held=held)  # a terminal that goes away still ends the app, the run kept
     try:
         status = app.run()
@@ -144,7 +149,10 @@ def _run(argv: Sequence[str] | None, held: bool) -> int:
             session.terminate()  # its checkpoint is written (the app waited for Finished)
     meta = app.model.meta
     folder = meta.run_dir if meta else (resume or run_dir)
-    if folder and (Path(folder) / "checkpoint.pt").exists():
+    if folder and app.fresh_folder and not app.model.failed and app.model.position()[0] == 0:
+        shutil.rmtree(folder, ignore_errors=True)  # a start left before its first step: nothing to keep
+        print(f"nothing was trained: the new run folder {folder} was removed")
+    elif folder and (Path(folder) / "checkpoint.pt").exists():
         folder = Path(folder).resolve()  # the commands work from any folder, as a new shell starts elsewhere
         tui, edu = runnable("dnper-tui"), runnable("dnper-edu")
         print(f"run folder: {folder}   (resume: {tui} --resume {folder}, or {edu} train --resume {folder}; "

@@ -12,6 +12,7 @@ from textual.screen import ModalScreen
 from textual.widgets import Footer, Static
 
 from .cli import KEYS
+from .model import run_label
 from .session import Started
 
 
@@ -21,14 +22,19 @@ def _prose(text: str) -> str:
 
 
 HEADER = """\
-The header. Line 1: the algorithm, the environment, the seed and the state (RUNNING, PAUSED, STEPPING
-for one update, WARM-UP while the first random-action steps fill the buffer, STOPPING, DONE, ERROR),
-then the step (environment steps so far, of the run's total) and the episode in progress. Line 2:
-last ep, the return of the last finished training episode (with exploration noise); best ep, the best
-of them so far; eval, the last evaluation (the mean return of a few episodes without noise, from start
-states fixed for the run); steps/s over the last few seconds of training (~ before it is measured again
-after a pause) and ETA, the time to the end at that speed; then the run folder, and (saved N) the step
-of the last checkpoint.
+The header. Line 1: the algorithm (and any piece a setting changed, as "uniform replay"), the
+environment, the seed and the state (RUNNING, PAUSED, STEPPING for one update, WARM-UP while the first
+random-action steps fill the buffer, STOPPING, DONE, ERROR), "+N queued" for n presses still to run,
+then the step (environment steps so far, of the run's total) and the episode the newest step belongs
+to. In a narrow terminal the state and the step come first. Line 2: last ep, the return of the last
+finished training episode (with exploration noise); best ep, the best of them so far; eval, the last
+evaluation (the mean return of a few episodes without noise, from start states fixed for the run);
+steps/s over the last few seconds of training and ETA, the time to the end at that speed ("~N steps/s":
+the rate before a pause, until it is measured again; "- steps/s": paused, stepping, or not measured
+yet); then the run folder, and (saved N) the step of the last checkpoint. When the run is DONE, line 2
+reads the final evaluation as its mean ± the standard deviation over its episodes.
+
+This help scrolls: the arrow keys, Page Up / Page Down, or the mouse wheel.
 """
 
 
@@ -53,7 +59,7 @@ def help_text(meta: Started | None) -> Text:
                            "of its slots (taller = higher priority), ^ under the columns the last batch drew from,\n"
                            "W the slot the next transition is written to.\n\n"))
     else:
-        text.append(_prose(f"{meta.config.algo} replays uniformly: every stored transition has P = 1/S and weight 1.\n"
+        text.append(_prose(f"{run_label(meta)} replays uniformly: every stored transition has P = 1/S and weight 1.\n"
                            "The strip: the ring of slots left to right, each column the mean age of its slots\n"
                            "(taller = newer), ^ the last batch's slots, W where the next transition goes.\n\n"))
     text.append("Step [3]\n", style="bold")

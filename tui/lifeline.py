@@ -62,6 +62,42 @@ def hold_signals_again() -> None:
     signal.pthread_sigmask(signal.SIG_BLOCK, _signals())
 
 
+_TERMINAL: tuple[int, list] | None = None  # (fd, termios attributes) before `hide_typing`
+
+
+def hide_typing() -> None:
+    """Stop the terminal echoing keys while the app starts (imports, the environment): a key typed before the
+    first frame would land on the shell's screen. Textual reads the keys once it runs; `restore_typing`
+    gives the terminal back as it was."""
+    global _TERMINAL
+    try:
+        import termios
+    except ImportError:  # (Windows)
+        return
+    fd = 0
+    try:
+        if not os.isatty(fd):  # (no terminal: nothing to hide)
+            return
+        attrs = termios.tcgetattr(fd)
+        quiet = list(attrs)
+        quiet[3] &= ~termios.ECHO  # (lflag: no echo; lines are still gathered until Textual takes the keys)
+        termios.tcsetattr(fd, termios.TCSANOW, quiet)
+        _TERMINAL = (fd, attrs)
+    except (OSError, termios.error):
+        return
+
+
+def restore_typing() -> None:
+    """The terminal's settings from before `hide_typing` (echo back on)."""
+    global _TERMINAL
+    if _TERMINAL is not None:
+        import termios
+
+        with contextlib.suppress(OSError, termios.error):
+            termios.tcsetattr(_TERMINAL[0], termios.TCSADRAIN, _TERMINAL[1])
+        _TERMINAL = None
+
+
 def release_signals() -> None:
     """Undo `hold_signals` in this thread (a training child process, which inherited the block)."""
     if hasattr(signal, "pthread_sigmask"):
@@ -147,4 +183,5 @@ class Lifeline:
         time.sleep(self.grace)  # the usual way out, if it can: the terminal restored, the resume command shown
         with contextlib.suppress(Exception):
             self.session.terminate()
+        restore_typing()
         os._exit(self.status if self.status is not None else 1)

@@ -45,6 +45,7 @@ class Model:
         self.finished: Finished | None = None
         self.failed: str | None = None
         self.checkpoint: Checkpointed | None = None
+        self.saved_step: int | None = None  # the step of the newest checkpoint (a resumed run's own, at first)
         self.paused_at: tuple[int, int] | None = None  # (step, updates) where the loop last paused
         self.best = float("-inf")
         self._rate: deque[tuple[float, int]] = deque(maxlen=12)
@@ -60,6 +61,8 @@ class Model:
             self.updates = list(item.updates) or self.updates
             self.evals = list(item.evals) or self.evals
             self.best = max((r for _, r in self.returns), default=float("-inf"))
+            if item.step > 0:  # resumed: its checkpoint holds the steps it starts from
+                self.saved_step = item.step
         elif isinstance(item, EnvStep):
             self.frame = item
         elif isinstance(item, EpisodeEnd):
@@ -74,7 +77,7 @@ class Model:
         elif isinstance(item, BufferSnapshot):
             self._snapshot(item)
         elif isinstance(item, Checkpointed):
-            self.checkpoint = item
+            self.checkpoint, self.saved_step = item, item.step
         elif isinstance(item, Paused):
             self.paused_at = (item.step, item.updates)
             self.restart_rate()  # the rate (and so the ETA) counts running time only
@@ -107,12 +110,16 @@ class Model:
         return (s1 - s0) / (t1 - t0) if t1 > t0 and s1 > s0 else None
 
     def position(self) -> tuple[int, int]:
-        """(step, episode number in progress, 1-based) of the newest environment step the session sent."""
+        """(step, episode, 1-based) of the newest environment step the session sent: the episode that step
+        belongs to. Before any step, a resumed run's next episode, or its last one if the run is over."""
         if self.frame is not None:
             return self.frame.step, self.frame.episode + 1
         if self.snapshot is not None:
             return self.snapshot.step, self.snapshot.episode + 1
-        return (self.meta.step, self.meta.episode + 1) if self.meta else (0, 1)
+        if self.meta is None:
+            return 0, 1
+        over = self.meta.step >= self.meta.config.total_steps and self.meta.episode > 0
+        return self.meta.step, self.meta.episode + (0 if over else 1)
 
     @property
     def final_eval(self) -> tuple[int, float, float] | None:
@@ -140,25 +147,63 @@ def shorten(path: str, room: int) -> str:
     return "…/" + name[: keep - keep // 2 - 1] + "…" + name[-(keep // 2):]
 
 
+def run_label(meta: Started) -> str:
+    """The algorithm as it runs: its name, and each of its pieces that a setting changed
+    (``dnper, uniform replay``; ``ddpg, rank replay, priority td``)."""
+    from dnper_edu.algorithms import ALGORITHMS
+
+    own, spec = ALGORITHMS.get(meta.config.algo), meta.spec
+    if own is None:
+        return meta.config.algo
+    parts = [meta.config.algo]
+    if spec.replay != own.replay:
+        parts.append(f"{spec.replay} replay")
+    if spec.priority != own.priority and spec.priority is not None:
+        parts.append(f"priority {spec.priority}")
+    if spec.actor_objective != own.actor_objective:
+        parts.append(f"actor on {spec.actor_objective}")
+    if spec.policy_delay != own.policy_delay:
+        parts.append(f"policy delay {spec.policy_delay}")
+    return ", ".join(parts)
+
+
+def _first_line(m: Model, state: str, queued: int, width: int) -> list[tuple[str, str]]:
+    """Line 1 as (text, style) pieces, in the longest of its forms that fits ``width``: what runs, its state,
+    where it is. The state and the step come first to stay; the environment's name is cut last."""
+    cfg = m.meta.config
+    step, episode = m.position()
+    shown = (state.upper(), STATE_STYLES.get(state, "bold magenta"))
+    label, env, total = (run_label(m.meta), "bold"), cfg.env_id, f"{cfg.total_steps:,}"
+    more, fewer = (f" +{queued} queued" if queued else "", "cyan"), (f" +{queued}" if queued else "", "cyan")
+    forms = [
+        [label, (f" {env} seed {cfg.seed} ", ""), shown, more, (f" step {step:,}/{total} episode {episode}", "")],
+        [label, (f" {env} s{cfg.seed} ", ""), shown, fewer, (f" step {step:,}/{total} ep {episode}", "")],
+        [shown, fewer, (f" {step:,}/{total} ep {episode} ", ""), label, (f" {env} s{cfg.seed}", "")],
+    ]
+    for form in forms:
+        if sum(len(t) for t, _ in form) <= width:
+            return form
+    return forms[-1]  # (cut at the end by the header's ellipsis: the environment's name goes first)
+
+
 def status_text(m: Model, state: str, width: int, queued: int = 0) -> Text:
     """The two header lines: what runs and where it is; how it does, how fast, and where it is kept."""
     text = Text(no_wrap=True, overflow="ellipsis")
     if m.meta is None:
+        if state == "stopping":
+            text.append("leaving: training had not started, there is nothing to save yet ...", style="bold")
+            return text
         text.append(f"{m.progress} ...", style="bold")
         text.append("\n(the keys that act on training appear once it is built)", style="dim")
         if m.failed:
             text.append(f"  ERROR: {m.failed}", style="bold red")
         return text
     cfg = m.meta.config
-    step, episode = m.position()
+    step, _ = m.position()
     warm = m.snapshot is not None and m.snapshot.updates == 0 and state == "running" and step < cfg.learning_starts
-    shown_state = "warm-up" if warm else state
-    text.append(f"{cfg.algo} ", style="bold")
-    text.append(f"{cfg.env_id} seed {cfg.seed} ")
-    text.append(shown_state.upper(), style=STATE_STYLES.get(shown_state, "bold magenta"))
-    if queued:
-        text.append(f" +{queued} queued", style="cyan")
-    text.append(f" step {step:,}/{cfg.total_steps:,} episode {episode}\n")
+    for piece, style in _first_line(m, "warm-up" if warm else state, queued, width):
+        text.append(piece, style=style)
+    text.append("\n")
     if m.failed:
         text.append(m.failed, style="red")
         return text
@@ -181,7 +226,7 @@ def status_text(m: Model, state: str, width: int, queued: int = 0) -> Text:
         line2 = f"last ep {last} best ep {best}{last_eval}  {speed}"
     text.append(line2)
     if m.meta.run_dir:
-        saved = f" (saved {m.checkpoint.step:,})" if m.checkpoint else ""
+        saved = f" (saved {m.saved_step:,})" if m.saved_step is not None else ""
         folder = shorten(m.meta.run_dir, max(0, width - len(line2) - len(saved) - 2))
         if folder:
             text.append(f"  {folder}{saved}", style="dim")

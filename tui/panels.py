@@ -12,8 +12,10 @@ from textual.app import ComposeResult
 from textual.containers import Container
 from textual.widgets import Static
 
+from dnper_edu.algorithms import ALGORITHMS
+
 from .agent_view import AgentView
-from .model import Model
+from .model import Model, run_label
 from .widgets import (
     BufferStrip,
     LossPlot,
@@ -103,15 +105,18 @@ def uniform_notes(m: Model) -> Text:
     """What uniform replay is, with this buffer's numbers: the ring, P = 1/S, the last batch's slots."""
     snap = m.snapshot
     text = Text()
-    text.append(f"Uniform replay ({m.meta.config.algo})\n", style="bold")
+    text.append(f"Uniform replay ({run_label(m.meta)})\n", style="bold")
     if snap is None:
         return text
     size, capacity = snap.size, snap.capacity
     share = f"1/{size:,}" if size else "1/S"
     text.append(f"a ring of {capacity:,} slots, {size:,} stored; the next transition goes to slot {snap.pos:,}"
                 + (", over the oldest\n" if size == capacity else "\n"))
+    own = ALGORITHMS[m.meta.config.algo].replay == "rank"  # (rank-based, and this run set --replay uniform)
     text.append(f"every stored transition is drawn with P(j) = 1/S = {share}, and every weight is W_j = 1:\n"
-                "no priorities, nothing to correct (eq. 12-14 are rank-based replay's: per-ddpg, dnper)\n")
+                "no priorities, nothing to correct"
+                + (f" ({m.meta.config.algo}'s own rank-based replay, eq. 12-14, is off in this run)\n" if own
+                   else " (eq. 12-14 belong to rank-based replay: per-ddpg, dnper)\n"))
     if snap.last_indices is not None and size:
         slots = sorted(int(s) for s in snap.last_indices)
         ages = [(snap.pos - 1 - s) % capacity for s in slots]
@@ -165,7 +170,8 @@ def step_summary(m: Model, tr: dict[str, Any], step: int) -> Text:
     text.append("\n")
     text.append(f"rows by rank, beta {tr['beta']:.3f}; " if tr["ranks"] is not None else "uniform replay; ")
     if tr["y2"] is not None:
-        text.append("y = min(y1, y2) (eq. 11); δ = |y1-Q1| + |y2-Q2| (eq. 10)")
+        text.append("y = min(y1, y2) (eq. 11)" + ("; δ = |y1-Q1| + |y2-Q2| (eq. 10)" if spec.priority else "")
+                    + ("; one target action for both critics" if tr.get("shared_noise") else ""))
     else:
         text.append("one critic: y = r + γ(1-d)Q'(s', μ'(s')) (eq. 3); |δ| = |y - Q| (eq. 7)")
     if tr["priority"] is not None:

@@ -229,6 +229,10 @@ class _Session:
     def terminate(self) -> None:
         """End a training side that hangs (a child process can be ended; a thread cannot, and ends with the app)."""
 
+    def abandon(self) -> None:
+        """Give up a start that has nothing to save yet (before the trainer is built): stop at once."""
+        self.control.stop()
+
     @property
     def alive(self) -> bool:
         return self._worker.is_alive()
@@ -363,6 +367,13 @@ class ProcessSession(_Session):
         """End the child now (it ends by itself right after Finished; this is for one that hangs)."""
         if self._worker.is_alive():
             self._worker.terminate()
+            self._worker.join(timeout=5)
+
+    def abandon(self) -> None:
+        """End a child still importing or building (no step taken, nothing to save) without waiting for it."""
+        self.control.stop()
+        if self._worker.is_alive():
+            self._worker.kill()
             self._worker.join(timeout=5)
 
 

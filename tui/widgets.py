@@ -114,9 +114,12 @@ class Plot(PlotextPlot):
     def legend_fits(self, series: int) -> bool:
         return self.rows() >= 3 * series + 2
 
-    def fit_title(self, *candidates: str) -> None:
-        """The first title that fits the plot's width (plotext draws none that does not)."""
+    def fit_title(self, *candidates: str, view: View | None = None) -> None:
+        """The first title that fits the plot's width (plotext draws none that does not); under the time
+        window (w) each begins with it, ``last 10k:``, so that what is cut away is never in doubt."""
         room = max(10, self.size.width - 2)
+        if view is not None and view.window is not None:
+            candidates = tuple(f"last {compact(view.window)}: {t}" for t in candidates)
         self.title = next((t for t in candidates if len(t) <= room), candidates[-1][:room])
         self.plt.title(self.title)
 
@@ -158,7 +161,7 @@ class ReturnsPlot(Plot):
         last_eval = f" eval {compact(evals[-1][1])}" if evals else ""
         named = f"returns: episodes •{', ' + avg + ' line' if avg else ''}, evals o"
         self.fit_title(f"returns{', ' + avg if avg else ''}{last}{last_eval}" if legend else f"{named}{last}",
-                       named, "returns")
+                       named, "returns", view=view)
         xs, ys = [], []
         if returns:
             steps, values = zip(*returns, strict=True)
@@ -190,7 +193,7 @@ class LossPlot(Plot):
         if rows:
             readout = f" {compact(rows[-1]['critic_loss'])}" + (f" | {compact(actor[-1][1])}" if actor else "")
         self.fit_title(f"loss: critic eq.2 (L) | actor eq.4 (⅃){readout}", f"loss critic (L) | actor (⅃){readout}",
-                       "loss: critic eq.2 (L) | actor eq.4 (⅃)", "loss critic L | actor ⅃")
+                       "loss: critic eq.2 (L) | actor eq.4 (⅃)", "loss critic L | actor ⅃", view=view)
         if rows:
             steps = [u["step"] for u in rows]
             critic_marker, actor_marker = self.markers("c", "a")
@@ -224,9 +227,9 @@ class QPlot(Plot):
                                                          if twin else "")
         if twin or not rows:
             self.fit_title(f"mean Q1, Q2 (L) | gap of means (⅃){readout}", f"Q1, Q2 (L) | gap (⅃){readout}",
-                           "mean Q1, Q2 (L) | gap of means (⅃)", "Q1 Q2 L | gap ⅃")
+                           "mean Q1, Q2 (L) | gap of means (⅃)", "Q1 Q2 L | gap ⅃", view=view)
         else:
-            self.fit_title(f"mean Q on the batch{readout}", "mean Q on the batch", "mean Q")
+            self.fit_title(f"mean Q on the batch{readout}", "mean Q on the batch", "mean Q", view=view)
         if rows:
             steps = [u["step"] for u in rows]
             m1, m2, mg = self.markers("1", "2", "g")
