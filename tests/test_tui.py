@@ -590,3 +590,20 @@ def test_ctrl_c_leaves_with_the_shells_status_for_an_interrupt(key, status):
 
     asyncio.run(main())
     assert (app.return_code or app.exit_status) == status  # (what dnper_tui.cli returns)
+
+
+def test_events_the_lifeline_drains_still_reach_the_app():
+    """The lifeline reads the child's last events while it waits for it (so that its pipe cannot fill); the
+    app must still see them, a Finished above all, or it takes the ended child for a dead one (exit 2)."""
+    import queue
+
+    from dnper_edu.events import Finished
+    from dnper_tui.session import _Session
+
+    session = _Session()
+    session.events = queue.Queue()
+    done = Finished(600, "stopped", 2.0)
+    session.events.put(done)
+    session.drain()  # (the lifeline's thread)
+    session.events.put("later")
+    assert session.poll() == [done, "later"] and session.poll() == []

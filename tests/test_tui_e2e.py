@@ -109,7 +109,14 @@ def test_keys_typed_before_the_first_frame_are_not_echoed_on_the_shell(tmp_path)
     run = tmp_path / "run"
     term = Terminal(tmp_path, f"{TUI} --out {run} {TINY}")
     try:
-        term.keys("x", "y", "z")  # while Python imports torch: the terminal is still the shell's
+        deadline = time.time() + 30
+        while time.time() < deadline:  # the app's process has started (before it, the shell owns the keys)
+            with contextlib.suppress(IndexError, ValueError):
+                term.pid()
+                break
+            time.sleep(0.05)
+        time.sleep(0.5)
+        term.keys("x", "y", "z")  # while the app imports torch and builds the trainer: no frame drawn yet
         time.sleep(0.5)
         assert "xyz" not in term.screen()
         wait_running(term)

@@ -275,6 +275,12 @@ class DnperTui(App):
         """A training process that died without a word is an error, with its last line."""
         m = self.model
         if m.failed is None and m.finished is None and not self.session.alive and m.meta is not None:
+            for item in self.session.poll():  # (its last events may have been read since: by the lifeline)
+                m.apply(item)
+            if m.failed is not None:
+                self.exit_status = 2
+            if m.finished is not None or m.failed is not None:
+                return
             line = self.session.last_log_line()
             code = getattr(self.session, "exitcode", None)
             m.failed = f"the training process ended unexpectedly (exit code {code})" + (f": {line}" if line else "")

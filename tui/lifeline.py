@@ -94,7 +94,7 @@ def restore_typing() -> None:
         import termios
 
         with contextlib.suppress(OSError, termios.error):
-            termios.tcsetattr(_TERMINAL[0], termios.TCSADRAIN, _TERMINAL[1])
+            termios.tcsetattr(_TERMINAL[0], termios.TCSANOW, _TERMINAL[1])  # (NOW: DRAIN waits on a stalled terminal)
         _TERMINAL = None
 
 
@@ -174,7 +174,7 @@ class Lifeline:
             # the training side hands its last events over before it ends; with the main thread stuck,
             # nobody else reads them, their pipe fills and the child would wait on it for ever: read them here
             with contextlib.suppress(Exception):
-                self.session.poll()
+                self.session.drain()
             try:
                 if self.session.join(timeout=0.1):
                     break

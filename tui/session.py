@@ -248,14 +248,29 @@ class _Session:
         lines = [ln.strip() for ln in Path(self.log_path).read_text(errors="replace").splitlines() if ln.strip()]
         return lines[-1] if lines else ""
 
-    def poll(self) -> list[Any]:
-        """Everything the training side sent since the last poll."""
+    _kept: list[Any] | None = None  # read by `drain`, not yet handed to `poll`
+    _kept_lock = threading.Lock()  # (one for every session: drain and poll are rare and short)
+
+    def _read(self) -> list[Any]:
         items = []
         while True:
             try:
                 items.append(self.events.get_nowait())
             except (queue.Empty, OSError, ValueError):
                 return items
+
+    def drain(self) -> None:
+        """Read what the training side sent, so that its pipe cannot fill, and keep it for the next `poll`
+        (the lifeline does this while the app's main thread may be stuck: the app must still see each event,
+        a Finished above all, or it would take the ended child for a dead one)."""
+        with self._kept_lock:
+            self._kept = (self._kept or []) + self._read()
+
+    def poll(self) -> list[Any]:
+        """Everything the training side sent since the last poll (with what `drain` kept meanwhile)."""
+        with self._kept_lock:
+            items, self._kept = (self._kept or []) + self._read(), None
+        return items
 
 
 class ThreadSession(_Session):
