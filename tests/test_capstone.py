@@ -209,6 +209,8 @@ def test_a_wrong_update_fails_where_it_goes_wrong(flag, first, capsys):
     assert cap.check_update(variant(**{flag: True})) is False
     out = capsys.readouterr().out
     assert "not yet: 3 updates in a row" in out and first in out, out
+    if flag.endswith("grads_kept"):  # the first update agreed: the message points at what carried over
+        assert "update 1 agreed" in out and "a gradient not zeroed?" in out, out
 
 
 # -- wrong loops ----------------------------------------------------------------------------------

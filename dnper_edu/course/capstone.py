@@ -179,7 +179,11 @@ def check_targets(fn: Callable[..., tuple[torch.Tensor, torch.Tensor, torch.Tens
 # -- 3. one whole update ------------------------------------------------------------------------
 @dataclass
 class Nets:
-    """What an update works on: the four networks and the two optimisers (the library's objects)."""
+    r"""What an update works on: the four networks and the two optimisers (the library's objects), and
+    three lists of their parameters, made once (walking a network's parameters at every update costs more
+    time than the arithmetic): ``actor_parameters``, the actor's (what ``loss.backward(inputs=...)`` of eq. 4
+    takes); ``target_parameters``, every $\theta'$ of eq. 5-6, those of ``actor_target`` then of
+    ``critics_target``; ``online_parameters``, every $\theta$ in the same order, ``actor``'s then ``critics``'."""
 
     actor: torch.nn.Module
     critics: torch.nn.Module
@@ -263,6 +267,9 @@ def check_update(fn: Callable[[Nets, Any, Config, torch.Generator], dict[str, An
         pairs.append((f"update {k}: the buffer's priorities after the write-back",
                       np.asarray(mine.priority)[: ref_buffer.size], ref_buffer.priority[: ref_buffer.size]))
         problem = _first_difference(pairs, atol=1e-6)
+        if problem and k > 1:  # the first update agreed: something of it carried over into this one
+            problem += (f" (update {k - 1} agreed: does something of one update carry over into the next, "
+                        "a gradient not zeroed?)")
         if problem:
             return _verdict(f"{updates} updates in a row (eq. 2, 4, 5-6, 8-14)", problem)
     return _verdict(f"{updates} updates in a row (eq. 2, 4, 5-6, 8-14)", None)
@@ -374,8 +381,8 @@ def _first_step_apart(mine: _Recorder, ref: _Recorder, my_out: dict, ref_out: di
 def check_loop(loop: Callable[[LoopKit], dict[str, Any]], seed: int = 2) -> bool:
     """``loop(kit)`` trains for ``kit.config.total_steps`` steps and returns ``{"episodes": [(step, return),
     ...], "evaluations": [(step, mean return), ...]}``. It runs on a `LoopKit` built like the library's
-    `dnper_edu.training.Trainer`, beside the Trainer itself, for a few hundred steps over three Pendulum
-    episodes; step by step, the stored transitions, the updates, the evaluations and the episode ends are
+    `dnper_edu.training.Trainer`, beside the Trainer itself, for 450 steps (two whole Pendulum episodes and
+    the start of a third); step by step, the stored transitions, the updates, the evaluations and the episode ends are
     compared, and the first difference is named."""
     from ..events import EpisodeEnd, Evaluation
     from ..training import torch_settings
