@@ -430,6 +430,7 @@ def test_smoothing_and_time_window_keys_change_the_plots():
     assert min(drawn["loss_window"]["xs"]) > 4_000
     # the window is in every title (no toast to cover a plot); without it, in none
     assert window["title"].startswith("last 10k: ") and drawn["loss_window"]["title"].startswith("last 10k: ")
+    assert "avg 50" in drawn["loss_window"]["title"]  # s smooths the losses too, and their title says so
     assert "last 10k" not in smooth["title"]
 
 
@@ -471,7 +472,9 @@ def test_the_header_fits_any_width_with_its_state_and_step_first():
     for width in range(58, 161, 3):
         first, second = status_text(model, "stepping", width, queued=11).plain.split("\n")
         assert len(second) <= width, (width, second)
-        assert "STEPPING +11" in first and "12,345/20,000" in first, (width, first)
+        assert "STEPPING +11" in first and "step 12,345/20,000" in first, (width, first)
+        if width >= 70:  # with no room for the run folder, the step of the last checkpoint stays
+            assert second.endswith("(saved 12,345)"), (width, second)
         if len(first) > width:  # only the last form may run over (the header's ellipsis cuts its end) ...
             assert first.startswith("STEPPING"), (width, first)  # ... and it ends with the names, not the state
     assert status_text(model, "running", 160).plain.startswith("dnper, uniform replay LunarLanderContinuous-v3 seed 0")
@@ -607,3 +610,23 @@ def test_events_the_lifeline_drains_still_reach_the_app():
     session.drain()  # (the lifeline's thread)
     session.events.put("later")
     assert session.poll() == [done, "later"] and session.poll() == []
+
+
+def test_the_uniform_buffer_note_and_the_step_summary_read_right():
+    from dnper_edu.algorithms import resolve_spec
+    from dnper_tui.panels import step_summary, uniform_notes
+    from dnper_tui.session import Started
+
+    from .tui_script import trace
+
+    session = ScriptedSession("dnper", steps=1400)
+    model = Model()
+    config = Config(algo="dnper", replay="uniform")
+    model.apply(Started(config, resolve_spec(config), 1400, 7, None, ()))
+    model.apply(session.snapshot())
+    note = uniform_notes(model).plain
+    assert "P(j) = 1/N = 1/1,400 (N stored)" in note and "1/S" not in note  # S is the capacity
+    assert "dnper's own rank-based replay, eq. 12-14, is off in this run" in note
+    model.meta = Started(Config(algo="dnper"), resolve_spec(Config(algo="dnper")), 1400, 7, None, ())
+    summary = step_summary(model, trace("dnper", 401, 1400), 1400).plain
+    assert "eq. " not in summary and "(eq.10)" in summary  # "eq. 10" would break over two lines

@@ -170,9 +170,12 @@ class AgentView(Static):
     def on_resize(self) -> None:
         self._render_frame()
 
+    ended = False  # the run is over (resumed finished): no frame will come
+
     def _render_frame(self) -> None:
         if self._frame is None:
-            self.update("the agent appears here once training runs")
+            self.update("the run is over: no agent to draw (resume it with --total-steps N to train on)"
+                        if self.ended else "the agent appears here once training runs")
             return
         env_id, obs, action, step, episode = self._frame
         width, height = max(0, self.size.width), max(0, self.size.height - 1)

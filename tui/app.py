@@ -118,7 +118,12 @@ class DnperTui(App):
     def on_resize(self, event: Any) -> None:
         self._fit(event.size.width, event.size.height)
         self._dirty = True
-        self.call_after_refresh(self.refresh_view)  # redrawn at once, not at the next tick
+        self.call_after_refresh(self.refresh_view)  # redrawn at once, not at the next tick ...
+        self.set_timer(0.2, self._redraw)  # ... and again once the new layout has settled (paused too)
+
+    def _redraw(self) -> None:
+        self._dirty = True
+        self.refresh_view()
 
     # -- which keys work now (the footer shows only those) ------------------------------------
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
@@ -239,8 +244,8 @@ class DnperTui(App):
                 self.session.control.update_done()
                 self._step_in_flight = False
                 self._send_step()
-            elif isinstance(item, Checkpointed) and not self.stopping:
-                self.notify(f"checkpoint saved at step {item.step}: {item.path}", timeout=3, markup=False)
+            elif isinstance(item, Checkpointed) and not self.stopping and not self.has_class("tiny"):
+                self.notify(f"checkpoint saved at step {item.step:,}: {item.path}", timeout=3, markup=False)
             elif isinstance(item, Failed):
                 self.exit_status = 2
                 self.notify(item.message, severity="error", timeout=30, markup=False)

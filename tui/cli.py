@@ -114,6 +114,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _run(argv: Sequence[str] | None, held: bool) -> int:
     args = build_parser().parse_args(argv)
+    if sys.stderr.isatty():  # (the screen opens once torch, gymnasium and the app are loaded: a few seconds)
+        print("dnper-tui: loading torch, gymnasium and the app ...", file=sys.stderr, flush=True)
     if wants_portable(args):  # before torch and NumPy load: that is when the kernels are chosen
         from dnper_edu.portable import enable
 

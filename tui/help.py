@@ -59,7 +59,8 @@ def help_text(meta: Started | None) -> Text:
                            "of its slots (taller = higher priority), ^ under the columns the last batch drew from,\n"
                            "W the slot the next transition is written to.\n\n"))
     else:
-        text.append(_prose(f"{run_label(meta)} replays uniformly: every stored transition has P = 1/S and weight 1.\n"
+        text.append(_prose(f"{run_label(meta)} replays uniformly: each of the N stored transitions has P = 1/N and\n"
+                           "weight 1.\n"
                            "The strip: the ring of slots left to right, each column the mean age of its slots\n"
                            "(taller = newer), ^ the last batch's slots, W where the next transition goes.\n\n"))
     text.append("Step [3]\n", style="bold")

@@ -178,7 +178,7 @@ def _first_line(m: Model, state: str, queued: int, width: int) -> list[tuple[str
     forms = [
         [label, (f" {env} seed {cfg.seed} ", ""), shown, more, (f" step {step:,}/{total} episode {episode}", "")],
         [label, (f" {env} s{cfg.seed} ", ""), shown, fewer, (f" step {step:,}/{total} ep {episode}", "")],
-        [shown, fewer, (f" {step:,}/{total} ep {episode} ", ""), label, (f" {env} s{cfg.seed}", "")],
+        [shown, fewer, (f" step {step:,}/{total} ep {episode} ", ""), label, (f" {env} s{cfg.seed}", "")],
     ]
     for form in forms:
         if sum(len(t) for t, _ in form) <= width:
@@ -219,8 +219,8 @@ def status_text(m: Model, state: str, width: int, queued: int = 0) -> Text:
         rate = m.steps_per_second() if state == "running" else None
         if rate:
             speed = f"{rate:.0f} steps/s ETA {format_eta(max(0, cfg.total_steps - step) / rate)}"
-        elif state == "running" and m.last_rate:
-            speed = f"~{m.last_rate:.0f} steps/s"  # the rate before the pause, until a new one is measured
+        elif state == "running" and m.last_rate:  # the rate before the pause, until a new one is measured
+            speed = f"~{m.last_rate:.0f} steps/s ETA ~{format_eta(max(0, cfg.total_steps - step) / m.last_rate)}"
         else:
             speed = "- steps/s"
         line2 = f"last ep {last} best ep {best}{last_eval}  {speed}"
@@ -230,4 +230,6 @@ def status_text(m: Model, state: str, width: int, queued: int = 0) -> Text:
         folder = shorten(m.meta.run_dir, max(0, width - len(line2) - len(saved) - 2))
         if folder:
             text.append(f"  {folder}{saved}", style="dim")
+        elif saved and len(line2) + len(saved) <= width:  # no room for the folder: the saved step stays
+            text.append(saved, style="dim")
     return text

@@ -45,9 +45,13 @@ class TrainingPanel(Container):
         self.query_one(ReturnsPlot).draw(m.returns, m.evals, view)
         self.query_one(LossPlot).draw(m.updates, view)
         self.query_one(QPlot).draw(m.updates, view)
+        agent = self.query_one(AgentView)
         if m.frame is not None and m.meta is not None:
             step, episode = m.position()
-            self.query_one(AgentView).show(m.meta.config.env_id, m.frame.obs, m.frame.action, step, episode)
+            agent.show(m.meta.config.env_id, m.frame.obs, m.frame.action, step, episode)
+        elif (m.finished is not None or m.failed is not None) and not agent.ended:
+            agent.ended = True
+            agent.update("the run is over: no agent to draw (resume it with --total-steps N to train on)")
 
 
 class BufferPanel(Container):
@@ -109,11 +113,12 @@ def uniform_notes(m: Model) -> Text:
     if snap is None:
         return text
     size, capacity = snap.size, snap.capacity
-    share = f"1/{size:,}" if size else "1/S"
+    share = f"1/{size:,}" if size else "1/N"
     text.append(f"a ring of {capacity:,} slots, {size:,} stored; the next transition goes to slot {snap.pos:,}"
                 + (", over the oldest\n" if size == capacity else "\n"))
     own = ALGORITHMS[m.meta.config.algo].replay == "rank"  # (rank-based, and this run set --replay uniform)
-    text.append(f"every stored transition is drawn with P(j) = 1/S = {share}, and every weight is W_j = 1:\n"
+    text.append(f"every stored transition is drawn with P(j) = 1/N = {share} (N stored), and every weight is "
+                "W_j = 1:\n"
                 "no priorities, nothing to correct"
                 + (f" ({m.meta.config.algo}'s own rank-based replay, eq. 12-14, is off in this run)\n" if own
                    else " (eq. 12-14 belong to rank-based replay: per-ddpg, dnper)\n"))
@@ -145,8 +150,9 @@ class StepPanel(Container):
             if m.finished is not None or m.failed is not None:
                 summary.update(f"Training has ended: no update to step through. {ended_hint}")
             else:
-                summary.update("Press n: training pauses, one update runs, and every number of eq. 8 to 14 for "
-                               "its batch appears here, from the library's update trace. n again: the next one.")
+                summary.update("Press n: training pauses, one update runs, and every number it computes for its "
+                               "batch appears here, each column headed with its equation, from the library's "
+                               "update trace. n again: the next one.")
             return
         summary.update(step_summary(m, m.trace, m.trace_step))
         table = self.query_one(StepTable)
@@ -159,23 +165,24 @@ class StepPanel(Container):
 
 
 def step_summary(m: Model, tr: dict[str, Any], step: int) -> Text:
-    """What this update computed, in the algorithm's own terms."""
+    """What this update computed, in the algorithm's own terms ("eq.10", as the plot titles write it: a line
+    never breaks inside an equation's name)."""
     spec = m.meta.spec
     text = Text()
     actor = "-" if tr["actor_loss"] is None else compact(tr["actor_loss"])
     text.append(f"update {tr['update']} at step {step:,} ({tr['algo']}): ", style="bold")
-    text.append(f"critic loss (eq. 2) {compact(tr['critic_loss'])}, actor loss (eq. 4) {actor}")
+    text.append(f"critic loss (eq.2) {compact(tr['critic_loss'])}, actor loss (eq.4) {actor}")
     if spec.policy_delay > 1 and tr["actor_loss"] is None:
         text.append(f" (actor and targets move every {spec.policy_delay} updates)", style="dim")
     text.append("\n")
     text.append(f"rows by rank, beta {tr['beta']:.3f}; " if tr["ranks"] is not None else "uniform replay; ")
     if tr["y2"] is not None:
-        text.append("y = min(y1, y2) (eq. 11)" + ("; δ = |y1-Q1| + |y2-Q2| (eq. 10)" if spec.priority else "")
+        text.append("y = min(y1, y2) (eq.11)" + ("; δ = |y1-Q1| + |y2-Q2| (eq.10)" if spec.priority else "")
                     + ("; one target action for both critics" if tr.get("shared_noise") else ""))
     else:
-        text.append("one critic: y = r + γ(1-d)Q'(s', μ'(s')) (eq. 3); |δ| = |y - Q| (eq. 7)")
+        text.append("one critic: y = r + γ(1-d)Q'(s', μ'(s')) (eq.3); |δ| = |y - Q| (eq.7)")
     if tr["priority"] is not None:
-        text.append("; p = δ + r + ε (eq. 14)" if spec.priority == "dnper" else "; p = |δ| + ε")
+        text.append("; p = δ + r + ε (eq.14)" if spec.priority == "dnper" else "; p = |δ| + ε")
     discount = tr.get("discount")
     if discount is not None and len(discount) and (discount == discount[0]).all():
         text.append(f"; γ(1-d) = {float(discount[0]):g} for every row (no terminal state)" if discount[0] > 0

@@ -192,8 +192,10 @@ class LossPlot(Plot):
         readout = ""
         if rows:
             readout = f" {compact(rows[-1]['critic_loss'])}" + (f" | {compact(actor[-1][1])}" if actor else "")
-        self.fit_title(f"loss: critic eq.2 (L) | actor eq.4 (⅃){readout}", f"loss critic (L) | actor (⅃){readout}",
-                       "loss: critic eq.2 (L) | actor eq.4 (⅃)", "loss critic L | actor ⅃", view=view)
+        avg = f", avg {view.smoothing}" if view.smoothing > 1 else ""  # (s smooths these curves too)
+        self.fit_title(f"loss: critic eq.2 (L) | actor eq.4 (⅃){avg}{readout}",
+                       f"loss critic (L) | actor (⅃){avg}{readout}", f"loss critic (L) | actor (⅃){avg}",
+                       f"loss critic L | actor ⅃{avg}", "loss critic L | actor ⅃", view=view)
         if rows:
             steps = [u["step"] for u in rows]
             critic_marker, actor_marker = self.markers("c", "a")
@@ -225,11 +227,13 @@ class QPlot(Plot):
             last = rows[-1]
             readout = f" {compact(last['q1_mean'])}" + (f", {compact(last['q2_mean'])} | {compact(last['q_gap'])}"
                                                          if twin else "")
+        avg = f", avg {view.smoothing}" if view.smoothing > 1 else ""  # (s smooths these curves too)
         if twin or not rows:
-            self.fit_title(f"mean Q1, Q2 (L) | gap of means (⅃){readout}", f"Q1, Q2 (L) | gap (⅃){readout}",
-                           "mean Q1, Q2 (L) | gap of means (⅃)", "Q1 Q2 L | gap ⅃", view=view)
+            self.fit_title(f"mean Q1, Q2 (L) | gap of means (⅃){avg}{readout}", f"Q1, Q2 (L) | gap (⅃){avg}{readout}",
+                           f"mean Q1, Q2 (L) | gap of means (⅃){avg}", f"Q1, Q2 (L) | gap (⅃){avg}", "Q1 Q2 L | gap ⅃",
+                           view=view)
         else:
-            self.fit_title(f"mean Q on the batch{readout}", "mean Q on the batch", "mean Q", view=view)
+            self.fit_title(f"mean Q on the batch{avg}{readout}", f"mean Q on the batch{avg}", "mean Q", view=view)
         if rows:
             steps = [u["step"] for u in rows]
             m1, m2, mg = self.markers("1", "2", "g")
@@ -464,7 +468,7 @@ class RowDetail(Static):
             self.update("")
             return
         text = Text(no_wrap=False)
-        *targets, actions = target_arithmetic(trace, i)
+        *targets, actions = target_arithmetic(trace, i, digits=5)  # (enough to redo each sum by hand)
         rank = f" rank {cell(trace, 'ranks', i)}" if trace.get("ranks") is not None else ""
         text.append(f"slot {cell(trace, 'indices', i)}{rank}: ", style="bold")
         text.append(actions + "\n")
