@@ -35,27 +35,30 @@ SHORT = 24  # rows under which the agent's drawing gives its rows to the plots
 SMALLEST = (60, 20)  # columns, rows: below, the app says the terminal is too small (every plot gets rows)
 
 
+KEYS_BOUND = [  # (q first: a narrow footer cuts the last ones, and leaving must always show)
+    Binding("q", "quit_training", "quit"),
+    Binding("space", "pause", "pause"),
+    Binding("space", "resume", "resume"),
+    Binding("n", "step", "1 update"),
+    Binding("c", "checkpoint", "save"),
+    Binding("s", "smoothing", "smooth"),
+    Binding("w", "window", "window"),
+    Binding("1", "tab('training')", "train", show=False),
+    Binding("2", "tab('buffer')", "buffer", show=False),
+    Binding("3", "tab('step')", "step", show=False),
+    Binding("question_mark,h,f1", "help", "help", key_display="?"),
+    Binding("ctrl+q", "quit_training", "quit", show=False, priority=True),
+    Binding("ctrl+c", "interrupt", "quit", show=False, priority=True),
+]
+
+
 class DnperTui(App):
     """The terminal app. ``session`` is a `dnper_tui.session` backend (not yet started)."""
 
     CSS_PATH = "app.tcss"
     TITLE = "dnper-tui"
     ENABLE_COMMAND_PALETTE = False
-    BINDINGS = [  # (q first: a narrow footer cuts the last ones, and leaving must always show)
-        Binding("q", "quit_training", "quit"),
-        Binding("space", "pause", "pause"),
-        Binding("space", "resume", "resume"),
-        Binding("n", "step", "1 update"),
-        Binding("c", "checkpoint", "save"),
-        Binding("s", "smoothing", "smooth"),
-        Binding("w", "window", "window"),
-        Binding("1", "tab('training')", "train", show=False),
-        Binding("2", "tab('buffer')", "buffer", show=False),
-        Binding("3", "tab('step')", "step", show=False),
-        Binding("question_mark,h,f1", "help", "help", key_display="?"),
-        Binding("ctrl+q", "quit_training", "quit", show=False, priority=True),
-        Binding("ctrl+c", "interrupt", "quit", show=False, priority=True),
-    ]
+    BINDINGS = KEYS_BOUND
 
     def __init__(self, session: Any, **kwargs: Any) -> None:
         super().__init__(**kwargs)
@@ -292,18 +295,21 @@ class DnperTui(App):
             self.exit_status = 2
             self.refresh_bindings()
 
-    def _state(self) -> str:
-        if self.model.failed:
-            return "error"
-        if self.model.finished is not None:
-            return "done" if self.model.finished.reason == "done" else self.model.finished.reason
-        if self.stopping:
-            return "stopping"
-        return self.session.control.state
-
     def _draw_status(self) -> None:
+        state = run_state(self.model, self.stopping, self.session.control.state)
         self.query_one("#status", Static).update(
-            status_text(self.model, self._state(), max(40, self.size.width - 2), self.queued_steps))
+            status_text(self.model, state, max(40, self.size.width - 2), self.queued_steps))
+
+
+def run_state(model: Model, stopping: bool, control_state: str) -> str:
+    """What the header calls the run's state: error, done (or how it ended), stopping, or the control's."""
+    if model.failed:
+        return "error"
+    if model.finished is not None:
+        return "done" if model.finished.reason == "done" else model.finished.reason
+    if stopping:
+        return "stopping"
+    return control_state
 
 
 from .cli import build_parser, check_before_start, main  # noqa: E402 (the entry point, light to import)
