@@ -34,6 +34,7 @@ class Model:
 
     def __init__(self) -> None:
         self.meta: Started | None = None
+        self.label = ""  # `run_label` of the run, made once when it starts (the header shows it at every refresh)
         self.progress = "starting"  # what the session is doing before Started
         self.returns: list[tuple[int, float]] = []
         self.evals: list[tuple[int, float, float]] = []
@@ -55,7 +56,7 @@ class Model:
         if isinstance(item, Progress):
             self.progress = item.message
         elif isinstance(item, Started):
-            self.meta = item
+            self.meta, self.label = item, run_label(item)
             self.returns = list(item.returns)
             # a resumed run's history comes from its folder; events seen before Started stay otherwise
             self.updates = list(item.updates) or self.updates
@@ -173,7 +174,7 @@ def _first_line(m: Model, state: str, queued: int, width: int) -> list[tuple[str
     cfg = m.meta.config
     step, episode = m.position()
     shown = (state.upper(), STATE_STYLES.get(state, "bold magenta"))
-    label, env, total = (run_label(m.meta), "bold"), cfg.env_id, f"{cfg.total_steps:,}"
+    label, env, total = (m.label or run_label(m.meta), "bold"), cfg.env_id, f"{cfg.total_steps:,}"
     more, fewer = (f" +{queued} queued" if queued else "", "cyan"), (f" +{queued}" if queued else "", "cyan")
     forms = [
         [label, (f" {env} seed {cfg.seed} ", ""), shown, more, (f" step {step:,}/{total} episode {episode}", "")],
