@@ -8,16 +8,24 @@
 #   SRC=... experiments/preregistered_by_seed.sh b 10 11 12 13 14 &
 #
 # SRC is a checkout of the commit the cells run at (git worktree add ../prereg-src 3efef97); the runs use its
-# code and budgets. Finished cells are skipped, a started one resumes from its checkpoint.
+# code and budgets. Python runs inside SRC: with `python -m` the working directory comes first on sys.path,
+# before PYTHONPATH, so a PYTHONPATH=SRC run from this repository trains this repository's code (a mistake
+# the first sessions of this experiment made; docs/reproduction.md says what it changed). Each run checks
+# that the code it imports is SRC's. Finished cells are skipped, a started one resumes from its checkpoint.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 name=$1; shift
 SRC=${SRC:?set SRC to a checkout of the experiment commit}
-GRID=${GRID:-../runs/prereg-$name}
+GRID=$(realpath -m "${GRID:-../runs/prereg-$name}")
+SRC=$(realpath "$SRC")
+PY=$PWD/.venv/bin/python  # (not realpath: the venv is in the link)
+(cd "$SRC" && "$PY" -c 'import sys, dnper_edu; from pathlib import Path
+sys.exit(0 if Path(dnper_edu.__file__).resolve().is_relative_to(Path.cwd()) else f"imports {dnper_edu.__file__}")') \
+  || { echo "the runs would not train SRC's code" >&2; exit 2; }
 for seed in "$@"; do
-  PYTHONPATH="$SRC" .venv/bin/python -m dnper_edu.cli compare --algos dnper,dnper-uniform \
-    --envs LunarLanderContinuous-v3 --seeds "$seed" --budgets "$SRC/experiments/budgets.json" \
-    --out "$GRID" --workers 1 --quiet
+  (cd "$SRC" && "$PY" -m dnper_edu.cli compare --algos dnper,dnper-uniform \
+    --envs LunarLanderContinuous-v3 --seeds "$seed" --budgets experiments/budgets.json \
+    --out "$GRID" --workers 1 --quiet)
   for arm in dnper dnper-uniform; do
     src=$GRID/LunarLanderContinuous-v3/$arm/seed$seed
     dst=results/preregistered/cells/LunarLanderContinuous-v3/$arm/seed$seed
