@@ -566,6 +566,18 @@ def test_at_every_usable_size_every_training_plot_has_rows_for_its_data(size):
     assert min(rows.values()) >= 2, (size, rows)
 
 
+def test_at_the_smallest_size_the_footer_still_offers_quit_and_help():
+    app = paused_app()
+    footer = []
+
+    async def scenario(pilot):
+        await pilot.pause(0.3)
+        footer.append(screen_lines(app.export_screenshot())[-1])
+
+    run_scripted(app, scenario, size=(60, 20))
+    assert "q quit" in footer[0] and "? help" in footer[0], footer[0]
+
+
 @pytest.mark.parametrize("algo", ["ddpg", "per-ddpg", "td3", "dnper"])
 @pytest.mark.parametrize("size", [(80, 24), (120, 40), (61, 21)])
 def test_every_tab_of_every_algorithm_draws_without_an_error(algo, size):

@@ -35,8 +35,9 @@ SHORT = 24  # rows under which the agent's drawing gives its rows to the plots
 SMALLEST = (60, 20)  # columns, rows: below, the app says the terminal is too small (every plot gets rows)
 
 
-KEYS_BOUND = [  # (q first: a narrow footer cuts the last ones, and leaving must always show)
+KEYS_BOUND = [  # (q and ? first: a narrow footer cuts the last ones, and leaving and help must always show)
     Binding("q", "quit_training", "quit"),
+    Binding("question_mark,h,f1", "help", "help", key_display="?"),
     Binding("space", "pause", "pause"),
     Binding("space", "resume", "resume"),
     Binding("n", "step", "1 update"),
@@ -46,7 +47,6 @@ KEYS_BOUND = [  # (q first: a narrow footer cuts the last ones, and leaving must
     Binding("1", "tab('training')", "train", show=False),
     Binding("2", "tab('buffer')", "buffer", show=False),
     Binding("3", "tab('step')", "step", show=False),
-    Binding("question_mark,h,f1", "help", "help", key_display="?"),
     Binding("ctrl+q", "quit_training", "quit", show=False, priority=True),
     Binding("ctrl+c", "interrupt", "quit", show=False, priority=True),
 ]
