@@ -2,6 +2,9 @@
 
     python experiments/prereg_analysis.py runs/prereg [--out results/preregistered/analysis.json]
 
+It also writes the page's table and figure next to the JSON (``analysis.md`` and ``analysis.png``, shown by
+docs/reproduction.md).
+
 Reads the finished cells of ``dnper`` and ``dnper-uniform`` on LunarLanderContinuous-v3, seeds 5-14, and
 prints the primary result (the mean evaluation return over the whole run, paired by seed: the mean
 difference, its 95% t-interval, the two-sided paired t-test and the verdict of the pre-registered rule),
@@ -18,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from dnper_edu.provenance import describe
-from dnper_edu.runs import read_run, run_platform
+from dnper_edu.runs import read_platforms, read_run, run_platform
 from dnper_edu.study.metrics import (
     DOES_NOT_HOLD,
     HOLDS,
@@ -68,9 +71,76 @@ def analyse(grid: Path) -> dict:
             entry["verdict"] = paired_verdict(d)
             entry["verdict_words"] = WORDS[entry["verdict"]]
         result["measures"][name] = entry
-    result["platforms"] = {f"{arm}/seed{s}": describe(run_platform(grid / ENV / arm / f"seed{s}"))
-                           for arm in ARMS for s in SEEDS if (grid / ENV / arm / f"seed{s}").exists()}
+    cells = [grid / ENV / arm / f"seed{s}" for arm in ARMS for s in SEEDS if (grid / ENV / arm / f"seed{s}").exists()]
+    result["platforms"] = {f"{c.parent.name}/{c.name}": describe(run_platform(c)) for c in cells}
+    commits: dict[str, int] = {}
+    for cell in cells:
+        for session in read_platforms(cell):
+            commits[session["commit"]] = commits.get(session["commit"], 0) + 1
+    result["sessions_by_commit"] = commits
     return result
+
+
+def signed(x: float) -> str:
+    return f"{x:+.1f}"
+
+
+def markdown(result: dict) -> str:
+    """The page's view of the result: the primary measure seed by seed, then every measure's summary."""
+    primary = result["measures"]["mean evaluation return (primary)"]
+    lines = ["| seed | DNPER-DDPG | DNPER-DDPG, uniform replay | difference |", "|---|---|---|---|"]
+    for seed, ours, theirs, d in zip(primary["seeds"], primary["dnper"], primary["dnper-uniform"],
+                                     primary["differences"], strict=True):
+        lines.append(f"| {seed} | {ours:.1f} | {theirs:.1f} | {signed(d)} |")
+    lines += ["", "| measure (DNPER-DDPG minus uniform replay) | pairs | mean difference [95% t-interval] | "
+              "paired p | DNPER-DDPG higher on | P(DNPER-DDPG > uniform) |", "|---|---|---|---|---|---|"]
+    for name, m in result["measures"].items():
+        p = "-" if m["p_two_sided"] is None else f"{m['p_two_sided']:.3f}"
+        n = len(m["seeds"])
+        lines.append(f"| {name} | {n} | {signed(m['mean_difference'])} [{signed(m['ci95'][0])}, "
+                     f"{signed(m['ci95'][1])}] | {p} | {m['dnper_higher_on']} of {n} | "
+                     f"{m['probability_of_improvement']:.2f} |")
+    platforms = sorted(set(result["platforms"].values()))
+    sessions = ", ".join(f"`{c}` {k}" for c, k in sorted(result["sessions_by_commit"].items()))
+    lines += ["", f"Verdict of the pre-registered rule: **{primary['verdict_words']}**.", "",
+              f"Platform of every cell: {'; '.join(platforms)}. Training sessions by the commit they recorded: "
+              f"{sessions}."]
+    return "\n".join(lines) + "\n"
+
+
+def figure(grid: Path, result: dict, path: Path) -> None:
+    """Left: every run's evaluation curve, the arm's mean thick. Right: the primary measure seed by seed,
+    each seed's pair joined by a line, so that the pairing the test uses is what the eye sees."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    primary = result["measures"]["mean evaluation return (primary)"]
+    fig, (curves, pairs) = plt.subplots(1, 2, figsize=(11, 4.2), gridspec_kw={"width_ratios": [2, 1]})
+    for arm, color in zip(ARMS, ("C0", "C1"), strict=True):
+        runs = [read_run(grid / ENV / arm / f"seed{s}").eval for s in primary["seeds"]]
+        for run in runs:
+            curves.plot(run["step"], run["mean_return"], color=color, lw=0.6, alpha=0.35)
+        steps = runs[0]["step"]
+        curves.plot(steps, np.mean([r["mean_return"] for r in runs], axis=0), color=color, lw=2.2,
+                    label=f"{arm}: mean of {len(runs)} seeds")
+    curves.axhline(200, color="gray", ls=":", lw=1, label="200 (solved)")
+    curves.set_xlabel("environment step")
+    curves.set_ylabel("evaluation return (10 episodes)")
+    curves.set_title(f"{ENV}: every seed's evaluations (thin) and the mean (thick)", fontsize=10)
+    curves.legend(loc="lower right", fontsize=8)
+    for ours, theirs in zip(primary["dnper"], primary["dnper-uniform"], strict=True):
+        pairs.plot([0, 1], [ours, theirs], "-o", color="C0" if ours > theirs else "C1", ms=4, lw=1)
+    pairs.set_xticks([0, 1], list(ARMS))
+    pairs.set_xlim(-0.3, 1.3)
+    pairs.set_ylabel("mean evaluation return over the run (line: colour of the higher arm)")
+    low, high = primary["ci95"]
+    pairs.set_title(f"paired by seed: difference {primary['mean_difference']:+.1f} [{low:+.1f}, {high:+.1f}]",
+                    fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def main() -> int:
@@ -90,6 +160,8 @@ def main() -> int:
         print(f"  {cell}: {platform}")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2) + "\n")
+    args.out.with_suffix(".md").write_text(markdown(result))
+    figure(args.grid, result, args.out.with_suffix(".png"))
     return 0
 
 

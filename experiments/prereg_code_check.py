@@ -1,0 +1,173 @@
+"""Do the commits the pre-registered cells were trained at train exactly what the experiment's commit trains?
+
+    python experiments/prereg_code_check.py results/preregistered/cells [more grid folders] [--out ...]
+
+The experiment runs at one commit (``REFERENCE``). Its first sessions imported the repository's code at the
+time instead (``python -m`` puts the working directory on ``sys.path`` before ``PYTHONPATH``), so some cells'
+``platform.json`` record later commits for some of their sessions. This script reads those commits and, for
+each one and each arm, trains a short LunarLander run on this machine:
+
+- from scratch at the commit, against the same run from scratch at ``REFERENCE``;
+- half at ``REFERENCE`` and resumed from its checkpoint at the commit, and the other way round, as the
+  cells' sessions did;
+
+and requires every log (wall-clock times left out), ``config.json`` and the final weights of every network
+to be identical bit for bit. Commits whose library code is the same (`library_fingerprint`: the code of
+``dnper_edu/`` without docstrings, as the chapters record it) are trained once, for the first of them.
+The runs are short (4 000 steps, 3 000 updates of the full-size networks), but they go through every
+line of code a 300 000-step cell does: environment steps, rank-based and uniform replay, eq. 8-14,
+evaluations, checkpoints and resume.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+REFERENCE = "3efef97"
+ENV, ARMS, SEED = "LunarLanderContinuous-v3", ("dnper", "dnper-uniform"), 5
+SETTINGS = dict(env_id=ENV, seed=SEED, total_steps=4000, eval_every=1000, eval_episodes=2, checkpoint_every=2000)
+HALF = 2000
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "docs"))
+from build_chapters import library_fingerprint  # noqa: E402
+
+SESSION = """
+import sys
+from dnper_edu.config import Config
+from dnper_edu.training import Trainer
+out, arm, steps = sys.argv[1], sys.argv[2], sys.argv[3]
+settings = {settings!r}
+if steps == "resume":
+    Trainer.resume(out).run()
+else:
+    Trainer(Config(algo=arm, **settings), out).run(None if steps == "all" else int(steps))
+"""
+
+
+def recorded_commits(cells: Path) -> dict[str, list[str]]:
+    """Every commit a session of a cell recorded, with the cells that recorded it."""
+    seen: dict[str, list[str]] = {}
+    for path in sorted(cells.glob("*/*/seed*/platform.json")):
+        for session in json.loads(path.read_text())["sessions"]:
+            seen.setdefault(session["commit"], []).append(str(path.parent.relative_to(cells)))
+    return seen
+
+
+def code_of(commit: str, work: Path) -> str:
+    """The library fingerprint of ``dnper_edu/`` at ``commit``."""
+    tree = work / f"code-{commit}"
+    tree.mkdir()
+    archive = subprocess.run(["git", "archive", commit, "dnper_edu"], cwd=ROOT, capture_output=True, check=True)
+    subprocess.run(["tar", "-x", "-C", str(tree)], input=archive.stdout, check=True)
+    return library_fingerprint(tree / "dnper_edu")
+
+
+def session(tree: Path, out: Path, arm: str, steps: str) -> None:
+    """One training session in its own process, importing the code of the checkout ``tree``."""
+    code = SESSION.format(settings=SETTINGS)
+    check = ("import dnper_edu, pathlib\n"
+             "assert pathlib.Path(dnper_edu.__file__).resolve().is_relative_to(pathlib.Path.cwd()), dnper_edu.__file__")
+    subprocess.run([sys.executable, "-c", f"{check}\n{code}", str(out), arm, steps], cwd=tree, check=True)
+
+
+def fingerprint(run: Path) -> dict:
+    """What the run computed: its logs without wall-clock times, its config and its final weights."""
+    import torch
+
+    from dnper_edu.runs import load_checkpoint, read_csv
+
+    logs = {}
+    for name in ("episodes", "updates", "eval"):
+        table = read_csv(run / f"{name}.csv")
+        table.pop("wall_time", None)
+        logs[name] = {k: v.tobytes() for k, v in table.items()}
+    state = load_checkpoint(run / "checkpoint.pt")
+    weights = {f"{part}.{k}": v.numpy().tobytes() for part in ("actor", "critics", "actor_target", "critics_target")
+               for k, v in state["agent"][part].items() if isinstance(v, torch.Tensor)}
+    return {"logs": logs, "config": json.loads((run / "config.json").read_text()), "weights": weights,
+            "step": state["counters"]["step"]}
+
+
+def first_difference(a: dict, b: dict) -> str | None:
+    if a["step"] != b["step"]:
+        return f"final step {a['step']} against {b['step']}"
+    if a["config"] != b["config"]:
+        return "config.json"
+    for name in a["logs"]:
+        for col in a["logs"][name]:
+            if a["logs"][name][col] != b["logs"][name].get(col):
+                return f"{name}.csv column {col}"
+    for key in a["weights"]:
+        if a["weights"][key] != b["weights"].get(key):
+            return f"weights {key}"
+    return None
+
+
+def main() -> int:
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # a kill ends the sessions and removes the checkouts
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("grids", type=Path, nargs="+", help="folders of cells (committed, or still training)")
+    parser.add_argument("--out", type=Path, default=ROOT / "results/preregistered/code_check.json")
+    parser.add_argument("--commits", help="check these commits (comma-separated) too")
+    parser.add_argument("--arms", default=",".join(ARMS), help="the arms to check (default: both)")
+    args = parser.parse_args()
+    commits: dict[str, list[str]] = {}
+    for grid in args.grids:
+        for commit, cells in recorded_commits(grid).items():
+            commits.setdefault(commit, []).extend(c for c in cells if c not in commits.get(commit, []))
+    for commit in args.commits.split(",") if args.commits else []:
+        commits.setdefault(commit, ["(asked for)"])
+    result: dict = {"reference": REFERENCE, "settings": SETTINGS, "half": HALF, "recorded": commits, "checks": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        code = {c: code_of(c, work) for c in sorted({REFERENCE, *commits})}
+        result["library_fingerprint"] = code
+        first = {}
+        for c in sorted(code, key=lambda c: c != REFERENCE):
+            first.setdefault(code[c], c)
+        result["same_code_as"] = {c: first[code[c]] for c in code if first[code[c]] != c}
+        others = sorted(c for c in first.values() if c != REFERENCE)
+        for c, same in result["same_code_as"].items():
+            print(f"{c} has the library code of {same}: checked as {same}", flush=True)
+        trees = {}
+        for commit in [REFERENCE, *others]:
+            trees[commit] = work / f"tree-{commit}"
+            subprocess.run(["git", "worktree", "add", "-q", "--detach", str(trees[commit]), commit], cwd=ROOT,
+                           check=True)
+        try:
+            for arm in args.arms.split(","):
+                ref = work / f"{arm}-{REFERENCE}"
+                session(trees[REFERENCE], ref, arm, "all")
+                expected = fingerprint(ref)
+                for commit in others:
+                    plans = {"from scratch": [(commit, "all")],
+                             f"{REFERENCE} then {commit}": [(REFERENCE, str(HALF)), (commit, "resume")],
+                             f"{commit} then {REFERENCE}": [(commit, str(HALF)), (REFERENCE, "resume")]}
+                    for plan, sessions in plans.items():
+                        out = work / f"{arm}-{commit}-{len(result['checks'])}"
+                        for at, steps in sessions:
+                            session(trees[at], out, arm, steps)
+                        diff = first_difference(fingerprint(out), expected)
+                        result["checks"].append({"arm": arm, "commit": commit, "plan": plan, "identical": diff is None,
+                                                 "first_difference": diff})
+                        verdict = "identical" if diff is None else f"DIFFERS: {diff}"
+                        print(f"{arm:14s} {commit}  {plan:28s} {verdict}", flush=True)
+        finally:
+            for tree in trees.values():
+                subprocess.run(["git", "worktree", "remove", "--force", str(tree)], cwd=ROOT, check=False)
+    from dnper_edu.provenance import platform_record
+
+    result["platform"] = platform_record(threads=1)
+    result["all_identical"] = all(c["identical"] for c in result["checks"])
+    args.out.write_text(json.dumps(result, indent=2) + "\n")
+    return 0 if result["all_identical"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
