@@ -1,11 +1,12 @@
 """The pre-registered analysis of ``experiments/preregistration.md`` (written before the runs).
 
-    python experiments/prereg_analysis.py runs/prereg [--out results/preregistered/analysis.json]
+    python experiments/prereg_analysis.py runs/prereg [--env Pendulum-v1] [--out results/preregistered/analysis.json]
 
 It also writes the page's table and figure next to the JSON (``analysis.md`` and ``analysis.png``, shown by
 docs/reproduction.md).
 
-Reads the finished cells of ``dnper`` and ``dnper-uniform`` on LunarLanderContinuous-v3, seeds 5-14, and
+Reads the finished cells of ``dnper`` and ``dnper-uniform`` on LunarLanderContinuous-v3 (or ``--env``: Pendulum-v1
+is ``experiments/preregistration_pendulum.md``), seeds 5-14, and
 prints the primary result (the mean evaluation return over the whole run, paired by seed: the mean
 difference, its 95% t-interval, the two-sided paired t-test and the verdict of the pre-registered rule),
 then the secondary numbers, which the decision does not use.
@@ -20,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dnper_edu.envs import SOLVED_THRESHOLDS
 from dnper_edu.provenance import describe
 from dnper_edu.runs import read_platforms, read_run, run_platform
 from dnper_edu.study.metrics import (
@@ -37,16 +39,16 @@ WORDS = {HOLDS: "prioritisation pays off", DOES_NOT_HOLD: "prioritisation costs 
          "cannot tell": "no difference shown"}
 
 
-def per_seed(grid: Path, arm: str, measure) -> dict[int, float]:
+def per_seed(grid: Path, arm: str, measure, env: str = ENV) -> dict[int, float]:
     out = {}
     for seed in SEEDS:
-        cell = grid / ENV / arm / f"seed{seed}"
+        cell = grid / env / arm / f"seed{seed}"
         if (cell / "summary.json").exists():
             out[seed] = float(measure(read_run(cell)))
     return out
 
 
-def analyse(grid: Path) -> dict:
+def analyse(grid: Path, env: str = ENV) -> dict:
     from scipy import stats
 
     measures = {
@@ -54,9 +56,9 @@ def analyse(grid: Path) -> dict:
         "final evaluation": lambda run: run.eval["mean_return"][-1],
         "mean of the last 3 evaluations": lambda run: np.mean(run.eval["mean_return"][-3:]),
     }
-    result: dict = {"grid": str(grid), "measures": {}}
+    result: dict = {"grid": str(grid), "env": env, "measures": {}}
     for name, measure in measures.items():
-        ours, theirs = per_seed(grid, ARMS[0], measure), per_seed(grid, ARMS[1], measure)
+        ours, theirs = per_seed(grid, ARMS[0], measure, env), per_seed(grid, ARMS[1], measure, env)
         seeds, d = paired_differences(ours, theirs)
         mean, low, high = t_interval(d)
         entry = {
@@ -71,7 +73,7 @@ def analyse(grid: Path) -> dict:
             entry["verdict"] = paired_verdict(d)
             entry["verdict_words"] = WORDS[entry["verdict"]]
         result["measures"][name] = entry
-    cells = [grid / ENV / arm / f"seed{s}" for arm in ARMS for s in SEEDS if (grid / ENV / arm / f"seed{s}").exists()]
+    cells = [grid / env / arm / f"seed{s}" for arm in ARMS for s in SEEDS if (grid / env / arm / f"seed{s}").exists()]
     result["platforms"] = {f"{c.parent.name}/{c.name}": describe(run_platform(c)) for c in cells}
     commits: dict[str, int] = {}
     for cell in cells:
@@ -119,16 +121,18 @@ def figure(grid: Path, result: dict, path: Path) -> None:
     primary = result["measures"]["mean evaluation return (primary)"]
     fig, (curves, pairs) = plt.subplots(1, 2, figsize=(11, 4.2), gridspec_kw={"width_ratios": [2, 1]})
     for arm, color in zip(ARMS, ("C0", "C1"), strict=True):
-        runs = [read_run(grid / ENV / arm / f"seed{s}").eval for s in primary["seeds"]]
+        runs = [read_run(grid / result["env"] / arm / f"seed{s}").eval for s in primary["seeds"]]
         for run in runs:
             curves.plot(run["step"], run["mean_return"], color=color, lw=0.6, alpha=0.35)
         steps = runs[0]["step"]
         curves.plot(steps, np.mean([r["mean_return"] for r in runs], axis=0), color=color, lw=2.2,
                     label=f"{arm}: mean of {len(runs)} seeds")
-    curves.axhline(200, color="gray", ls=":", lw=1, label="200 (solved)")
+    threshold = SOLVED_THRESHOLDS.get(result["env"])
+    if threshold is not None:
+        curves.axhline(threshold, color="gray", ls=":", lw=1, label=f"threshold {threshold:g}")
     curves.set_xlabel("environment step")
     curves.set_ylabel("evaluation return (10 episodes)")
-    curves.set_title(f"{ENV}: every seed's evaluations (thin) and the mean (thick)", fontsize=10)
+    curves.set_title(f"{result['env']}: every seed's evaluations (thin) and the mean (thick)", fontsize=10)
     curves.legend(loc="lower right", fontsize=8)
     for ours, theirs in zip(primary["dnper"], primary["dnper-uniform"], strict=True):
         pairs.plot([0, 1], [ours, theirs], "-o", color="C0" if ours > theirs else "C1", ms=4, lw=1)
@@ -146,9 +150,13 @@ def figure(grid: Path, result: dict, path: Path) -> None:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("grid", type=Path)
-    parser.add_argument("--out", type=Path, default=Path("results/preregistered/analysis.json"))
+    parser.add_argument("--env", default=ENV, help=f"the experiment's environment (default {ENV})")
+    parser.add_argument("--out", type=Path, help="default: results/preregistered/analysis.json, or "
+                        "analysis_ENV.json for another environment")
     args = parser.parse_args()
-    result = analyse(args.grid)
+    args.out = args.out or Path("results/preregistered") / (
+        "analysis.json" if args.env == ENV else f"analysis_{args.env}.json")
+    result = analyse(args.grid, args.env)
     for name, m in result["measures"].items():
         n = len(m["seeds"])
         p = "-" if m["p_two_sided"] is None else f"{m['p_two_sided']:.3f}"

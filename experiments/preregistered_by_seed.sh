@@ -15,6 +15,7 @@
 set -uo pipefail
 cd "$(dirname "$0")/.."
 name=$1; shift
+ENV=${ENV:-LunarLanderContinuous-v3}  # (Pendulum-v1: experiments/preregistration_pendulum.md)
 SRC=${SRC:?set SRC to a checkout of the experiment commit}
 GRID=$(realpath -m "${GRID:-../runs/prereg-$name}")
 SRC=$(realpath "$SRC")
@@ -24,15 +25,15 @@ sys.exit(0 if Path(dnper_edu.__file__).resolve().is_relative_to(Path.cwd()) else
   || { echo "the runs would not train SRC's code" >&2; exit 2; }
 for seed in "$@"; do
   (cd "$SRC" && "$PY" -m dnper_edu.cli compare --algos dnper,dnper-uniform \
-    --envs LunarLanderContinuous-v3 --seeds "$seed" --budgets experiments/budgets.json \
+    --envs "$ENV" --seeds "$seed" --budgets experiments/budgets.json \
     --out "$GRID" --workers 1 --quiet)
   for arm in dnper dnper-uniform; do
-    src=$GRID/LunarLanderContinuous-v3/$arm/seed$seed
-    dst=results/preregistered/cells/LunarLanderContinuous-v3/$arm/seed$seed
+    src=$GRID/$ENV/$arm/seed$seed
+    dst=results/preregistered/cells/$ENV/$arm/seed$seed
     [ -f "$src/summary.json" ] || { echo "seed $seed $arm did not finish" >&2; continue; }
     mkdir -p "$dst" && cp "$src"/*.json "$src"/*.csv "$dst"/
     for try in 1 2 3 4 5 6 7 8 9 10; do  # (another loop, or a person, may hold git's index for a moment)
-      git add "$dst" && git commit -q -m "Pre-registered experiment: $arm seed $seed on LunarLanderContinuous-v3 finished" -- "$dst" && break
+      git add "$dst" && git commit -q -m "Pre-registered experiment: $arm seed $seed on $ENV finished" -- "$dst" && break
       sleep 7
     done
   done
