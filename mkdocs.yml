@@ -46,6 +46,7 @@ exclude_docs: |
   results/reproduction/verified.md
   results/loop_mutations.md
   results/**/algorithm_*.md
+  results/preregistered/analysis*.md
   results/reproduction/cells/
   results/reproduction/previous/cells/
 not_in_nav: |

@@ -105,8 +105,9 @@ def markdown(result: dict) -> str:
     platforms = sorted(set(result["platforms"].values()))
     sessions = ", ".join(f"`{c}` {k}" for c, k in sorted(result["sessions_by_commit"].items()))
     lines += ["", f"Verdict of the pre-registered rule: **{primary['verdict_words']}**.", "",
-              f"Platform of every cell: {'; '.join(platforms)}. Training sessions by the commit they recorded: "
-              f"{sessions}."]
+              f"Platform of every cell: {'; '.join(platforms)}. Sessions recorded in the cells' `platform.json`, by "
+              f"the commit of the code they imported (a resumed session is recorded when its platform or commit "
+              f"differs from the one before): {sessions}."]
     return "\n".join(lines) + "\n"
 
 

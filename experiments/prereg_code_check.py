@@ -17,6 +17,10 @@ to be identical bit for bit. Commits whose library code is the same (`library_fi
 The runs are short (4 000 steps, 3 000 updates of the full-size networks), but they go through every
 line of code a 300 000-step cell does: environment steps, rank-based and uniform replay, eq. 8-14,
 evaluations, checkpoints and resume.
+
+``--negative-control`` checks the check: it trains the reference's code with one change in the last bits (the
+target noise's scale times 1.0000001, ``CONTROL``), and passes only if every comparison finds a difference
+(``results/preregistered/code_check_control.json``).
 """
 
 from __future__ import annotations
@@ -33,6 +37,10 @@ REFERENCE = "3efef97"
 ENV, ARMS, SEED = "LunarLanderContinuous-v3", ("dnper", "dnper-uniform"), 5
 SETTINGS = dict(env_id=ENV, seed=SEED, total_steps=4000, eval_every=1000, eval_episodes=2, checkpoint_every=2000)
 HALF = 2000
+#: the negative control: the reference's code with the target noise's scale changed in its last bits, a change
+#: the check must catch (``--negative-control``)
+CONTROL = ("dnper_edu/algorithms.py", "cfg.target_noise if spec.target_noise",
+           "cfg.target_noise * 1.0000001 if spec.target_noise")
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "docs"))
 from build_chapters import library_fingerprint  # noqa: E402
@@ -40,13 +48,15 @@ from build_chapters import library_fingerprint  # noqa: E402
 SESSION = """
 import sys
 from dnper_edu.config import Config
+from dnper_edu.study.grid import VARIANTS
 from dnper_edu.training import Trainer
 out, arm, steps = sys.argv[1], sys.argv[2], sys.argv[3]
+algo, overrides = VARIANTS[arm]  # as dnper-edu compare makes the cell's config
 settings = {settings!r}
 if steps == "resume":
     Trainer.resume(out).run()
 else:
-    Trainer(Config(algo=arm, **settings), out).run(None if steps == "all" else int(steps))
+    Trainer(Config(algo=algo, **overrides, **settings), out).run(None if steps == "all" else int(steps))
 """
 
 
@@ -113,9 +123,12 @@ def main() -> int:
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # a kill ends the sessions and removes the checkouts
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("grids", type=Path, nargs="+", help="folders of cells (committed, or still training)")
-    parser.add_argument("--out", type=Path, default=ROOT / "results/preregistered/code_check.json")
+    parser.add_argument("--out", type=Path, help="default: results/preregistered/code_check.json (or "
+                        "code_check_control.json for the negative control)")
     parser.add_argument("--commits", help="check these commits (comma-separated) too")
     parser.add_argument("--arms", default=",".join(ARMS), help="the arms to check (default: both)")
+    parser.add_argument("--negative-control", action="store_true",
+                        help="check only the reference's code with CONTROL's change: every check must differ")
     args = parser.parse_args()
     commits: dict[str, list[str]] = {}
     for grid in args.grids:
@@ -123,6 +136,10 @@ def main() -> int:
             commits.setdefault(commit, []).extend(c for c in cells if c not in commits.get(commit, []))
     for commit in args.commits.split(",") if args.commits else []:
         commits.setdefault(commit, ["(asked for)"])
+    if args.negative_control:
+        commits = {}
+    args.out = args.out or ROOT / "results/preregistered" / (
+        "code_check_control.json" if args.negative_control else "code_check.json")
     result: dict = {"reference": REFERENCE, "settings": SETTINGS, "half": HALF, "recorded": commits, "checks": []}
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
@@ -140,6 +157,17 @@ def main() -> int:
             trees[commit] = work / f"tree-{commit}"
             subprocess.run(["git", "worktree", "add", "-q", "--detach", str(trees[commit]), commit], cwd=ROOT,
                            check=True)
+        if args.negative_control:
+            trees["control"] = work / "tree-control"
+            subprocess.run(["git", "worktree", "add", "-q", "--detach", str(trees["control"]), REFERENCE], cwd=ROOT,
+                           check=True)
+            path, old, new = CONTROL
+            text = (trees["control"] / path).read_text()
+            assert text.count(old) == 1, f"the control's change does not apply to {path}"
+            (trees["control"] / path).write_text(text.replace(old, new))
+            result["negative_control"] = {"file": path, "from": old, "to": new}
+            result["library_fingerprint"]["control"] = library_fingerprint(trees["control"] / "dnper_edu")
+            others = ["control"]
         try:
             for arm in args.arms.split(","):
                 ref = work / f"{arm}-{REFERENCE}"
@@ -166,6 +194,8 @@ def main() -> int:
     result["platform"] = platform_record(threads=1)
     result["all_identical"] = all(c["identical"] for c in result["checks"])
     args.out.write_text(json.dumps(result, indent=2) + "\n")
+    if args.negative_control:  # the control passes when the check caught its change every time
+        return 0 if not any(c["identical"] for c in result["checks"]) else 1
     return 0 if result["all_identical"] else 1
 
 
