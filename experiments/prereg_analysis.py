@@ -10,6 +10,10 @@ is ``experiments/preregistration_pendulum.md``), seeds 5-14, and
 prints the primary result (the mean evaluation return over the whole run, paired by seed: the mean
 difference, its 95% t-interval, the two-sided paired t-test and the verdict of the pre-registered rule),
 then the secondary numbers, which the decision does not use.
+
+A cell enters only if it finished with the plan's settings (arm, environment, seed, steps, evaluation
+interval) and every one of its evaluations; the others are listed. Without ``--cells-missing-ok`` nothing is
+analysed unless all 20 cells enter (the plan allows a partial analysis only for cells that cannot be finished).
 """
 
 from __future__ import annotations
@@ -39,11 +43,47 @@ WORDS = {HOLDS: "prioritisation pays off", DOES_NOT_HOLD: "prioritisation costs 
          "cannot tell": "no difference shown"}
 
 
+ROOT = Path(__file__).resolve().parents[1]
+REPLAY = {"dnper": "rank", "dnper-uniform": "uniform"}
+
+
+def problem(cell: Path, env: str, arm: str, seed: int) -> str | None:
+    """Why a cell cannot enter the analysis (not finished, not the plan's settings, an evaluation missing),
+    or ``None``."""
+    if not (cell / "summary.json").exists():
+        return "not finished"
+    run = read_run(cell)
+    budget = json.loads((ROOT / "experiments" / "budgets.json").read_text())[env]
+    c = run.config
+    planned = {"algo": "dnper", "env_id": env, "seed": seed, "replay": REPLAY[arm],
+               "total_steps": budget["total_steps"], "eval_every": budget["eval_every"]}
+    for key, value in planned.items():
+        if getattr(c, key) != value:
+            return f"{key} is {getattr(c, key)!r}, the plan's is {value!r}"
+    returns = run.eval["mean_return"]
+    if returns.size != c.total_steps // c.eval_every or not np.isfinite(returns).all():
+        return f"{returns.size} evaluations (finite: {int(np.isfinite(returns).sum())}), the plan's are " \
+               f"{c.total_steps // c.eval_every}"
+    return None
+
+
+def problems(grid: Path, env: str = ENV) -> dict[str, str]:
+    """Every cell of the plan that cannot enter the analysis, with why."""
+    out = {}
+    for arm in ARMS:
+        for seed in SEEDS:
+            why = problem(grid / env / arm / f"seed{seed}", env, arm, seed)
+            if why:
+                out[f"{arm}/seed{seed}"] = why
+    return out
+
+
 def per_seed(grid: Path, arm: str, measure, env: str = ENV) -> dict[int, float]:
+    """The measure of every cell of ``arm`` that can enter the analysis, by seed."""
     out = {}
     for seed in SEEDS:
         cell = grid / env / arm / f"seed{seed}"
-        if (cell / "summary.json").exists():
+        if problem(cell, env, arm, seed) is None:
             out[seed] = float(measure(read_run(cell)))
     return out
 
@@ -56,7 +96,7 @@ def analyse(grid: Path, env: str = ENV) -> dict:
         "final evaluation": lambda run: run.eval["mean_return"][-1],
         "mean of the last 3 evaluations": lambda run: np.mean(run.eval["mean_return"][-3:]),
     }
-    result: dict = {"grid": str(grid), "env": env, "measures": {}}
+    result: dict = {"grid": str(grid), "env": env, "left_out": problems(grid, env), "measures": {}}
     for name, measure in measures.items():
         ours, theirs = per_seed(grid, ARMS[0], measure, env), per_seed(grid, ARMS[1], measure, env)
         seeds, d = paired_differences(ours, theirs)
@@ -65,7 +105,8 @@ def analyse(grid: Path, env: str = ENV) -> dict:
             "seeds": seeds, "dnper": [ours[s] for s in seeds], "dnper-uniform": [theirs[s] for s in seeds],
             "differences": d.tolist(), "mean_difference": mean, "ci95": [low, high],
             "p_two_sided": float(stats.ttest_1samp(d, 0.0).pvalue) if d.size >= 2 else None,
-            "dnper_higher_on": int((d > 0).sum()),
+            "dnper_higher_on": int((d > 0).sum()), "uniform_higher_on": int((d < 0).sum()),
+            "ties": int((d == 0).sum()),
             "probability_of_improvement": probability_of_improvement([ours[s] for s in seeds],
                                                                      [theirs[s] for s in seeds]),
         }
@@ -95,19 +136,23 @@ def markdown(result: dict) -> str:
                                      primary["differences"], strict=True):
         lines.append(f"| {seed} | {ours:.1f} | {theirs:.1f} | {signed(d)} |")
     lines += ["", "| measure (DNPER-DDPG minus uniform replay) | pairs | mean difference [95% t-interval] | "
-              "paired p | DNPER-DDPG higher on | P(DNPER-DDPG > uniform) |", "|---|---|---|---|---|---|"]
+              "paired p | higher on: DNPER-DDPG / uniform (ties) | P(DNPER-DDPG > uniform) |",
+              "|---|---|---|---|---|---|"]
     for name, m in result["measures"].items():
         p = "-" if m["p_two_sided"] is None else f"{m['p_two_sided']:.3f}"
         n = len(m["seeds"])
         lines.append(f"| {name} | {n} | {signed(m['mean_difference'])} [{signed(m['ci95'][0])}, "
-                     f"{signed(m['ci95'][1])}] | {p} | {m['dnper_higher_on']} of {n} | "
+                     f"{signed(m['ci95'][1])}] | {p} | "
+                     f"{m['dnper_higher_on']} / {m['uniform_higher_on']} ({m['ties']}) | "
                      f"{m['probability_of_improvement']:.2f} |")
     platforms = sorted(set(result["platforms"].values()))
     sessions = ", ".join(f"`{c}` {k}" for c, k in sorted(result["sessions_by_commit"].items()))
+    if result["left_out"]:
+        lines += ["", "Left out: " + "; ".join(f"{cell} ({why})" for cell, why in result["left_out"].items()) + "."]
     lines += ["", f"Verdict of the pre-registered rule: **{primary['verdict_words']}**.", "",
               f"Platform of every cell: {'; '.join(platforms)}. Sessions recorded in the cells' `platform.json`, by "
-              f"the commit of the code they imported (a resumed session is recorded when its platform or commit "
-              f"differs from the one before): {sessions}."]
+              f"the commit their process recorded when it started (a resumed session is recorded when its "
+              f"platform or commit differs from the one before): {sessions}."]
     return "\n".join(lines) + "\n"
 
 
@@ -154,15 +199,29 @@ def main() -> int:
     parser.add_argument("--env", default=ENV, help=f"the experiment's environment (default {ENV})")
     parser.add_argument("--out", type=Path, help="default: results/preregistered/analysis.json, or "
                         "analysis_ENV.json for another environment")
+    parser.add_argument("--cells-missing-ok", action="store_true",
+                        help="analyse the pairs there are when some cell cannot be finished (the plan's exception); "
+                             "without it every one of the 20 cells must be in, as the plan says")
     args = parser.parse_args()
-    args.out = args.out or Path("results/preregistered") / (
+    args.out = args.out or ROOT / "results" / "preregistered" / (
         "analysis.json" if args.env == ENV else f"analysis_{args.env}.json")
+    left_out = problems(args.grid, args.env)
+    for cell, why in left_out.items():
+        print(f"left out: {args.env}/{cell}: {why}", file=sys.stderr)
+    if left_out and not args.cells_missing_ok:
+        print(f"{len(left_out)} of {2 * len(SEEDS)} cells cannot enter the analysis: nothing analysed (the plan "
+              "allows a partial analysis only for cells that cannot be finished: --cells-missing-ok)", file=sys.stderr)
+        return 1
     result = analyse(args.grid, args.env)
+    if len(result["measures"]["mean evaluation return (primary)"]["seeds"]) < 2:
+        print("fewer than 2 pairs: nothing to analyse", file=sys.stderr)
+        return 1
     for name, m in result["measures"].items():
         n = len(m["seeds"])
         p = "-" if m["p_two_sided"] is None else f"{m['p_two_sided']:.3f}"
         print(f"{name}: {n} pairs, dnper minus dnper-uniform {m['mean_difference']:.1f} "
-              f"[{m['ci95'][0]:.1f}, {m['ci95'][1]:.1f}], p {p}, dnper higher on {m['dnper_higher_on']} of {n}, "
+              f"[{m['ci95'][0]:.1f}, {m['ci95'][1]:.1f}], p {p}, dnper higher on {m['dnper_higher_on']} of {n} "
+              f"(uniform on {m['uniform_higher_on']}, ties {m['ties']}), "
               f"P(dnper > uniform) {m['probability_of_improvement']:.2f}"
               + (f": {m['verdict_words']}" if "verdict" in m else ""))
     for cell, platform in result["platforms"].items():

@@ -26,12 +26,13 @@ sys.exit(0 if Path(dnper_edu.__file__).resolve().is_relative_to(Path.cwd()) else
 for seed in "$@"; do
   (cd "$SRC" && "$PY" -m dnper_edu.cli compare --algos dnper,dnper-uniform \
     --envs "$ENV" --seeds "$seed" --budgets experiments/budgets.json \
-    --out "$GRID" --workers 1 --quiet)
+    --out "$GRID" --workers 1 --quiet) || echo "seed $seed: compare exited with status $?" >&2
   for arm in dnper dnper-uniform; do
     src=$GRID/$ENV/$arm/seed$seed
     dst=results/preregistered/cells/$ENV/$arm/seed$seed
     [ -f "$src/summary.json" ] || { echo "seed $seed $arm did not finish" >&2; continue; }
     mkdir -p "$dst" && cp "$src"/*.json "$src"/*.csv "$dst"/
+    [ -z "$(git status --porcelain -- "$dst")" ] && continue  # committed already (a rerun of a finished seed)
     for try in 1 2 3 4 5 6 7 8 9 10; do  # (another loop, or a person, may hold git's index for a moment)
       git add "$dst" && git commit -q -m "Pre-registered experiment: $arm seed $seed on $ENV finished" -- "$dst" && break
       sleep 7
