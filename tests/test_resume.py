@@ -33,10 +33,12 @@ def final_weights(run):
     return state["agent"], state["counters"]["step"]
 
 
-@pytest.mark.parametrize(("algo", "seed"), [("dnper", 0), ("td3", 1)])
-def test_sigkill_at_a_random_moment_then_resume_is_exact(tmp_path, algo, seed):
+# dnper's replay holds 100 transitions, fewer than the first checkpoint's 150 steps: it resumes with a full
+# buffer that has overwritten old transitions, as a long run does for all but its first steps
+@pytest.mark.parametrize(("algo", "seed", "buffer"), [("dnper", 0, ["--buffer-size", "100"]), ("td3", 1, [])])
+def test_sigkill_at_a_random_moment_then_resume_is_exact(tmp_path, algo, seed, buffer):
     ref, killed = tmp_path / "ref", tmp_path / "killed"
-    common = ["--algo", algo, "--seed", str(seed), *ARGS]
+    common = ["--algo", algo, "--seed", str(seed), *ARGS, *buffer]
     subprocess.run(cli(*common, "--out", str(ref)), check=True, timeout=300)
 
     proc = subprocess.Popen(cli(*common, "--out", str(killed)))
