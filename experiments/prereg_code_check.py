@@ -4,19 +4,22 @@
 
 The experiment runs at one commit (``REFERENCE``). Its first sessions imported the repository's code at the
 time instead (``python -m`` puts the working directory on ``sys.path`` before ``PYTHONPATH``), so some cells'
-``platform.json`` record later commits for some of their sessions. This script reads those commits and, for
-each one and each arm, trains a short LunarLander run on this machine:
+``platform.json`` record later commits. A process records the commit once, when it starts, and a module it
+imports later comes from the tree as it is then: so the code to check is every version of ``dnper_edu/``
+between ``REFERENCE`` and the newest commit a session recorded, not only the recorded ones. Versions with
+the same library code (`library_fingerprint`: ``dnper_edu/`` without docstrings, as the chapters record it)
+are checked once. For each version and each arm, on this machine:
 
-- from scratch at the commit, against the same run from scratch at ``REFERENCE``;
-- half at ``REFERENCE`` and resumed from its checkpoint at the commit, and the other way round, as the
+- the cell from scratch, by the cells' own command (``dnper-edu compare``), against the same cell at
+  ``REFERENCE``;
+- half at ``REFERENCE`` and resumed by ``dnper-edu compare`` at the version, and the other way round, as the
   cells' sessions did;
 
-and requires every log (wall-clock times left out), ``config.json`` and the final weights of every network
-to be identical bit for bit. Commits whose library code is the same (`library_fingerprint`: the code of
-``dnper_edu/`` without docstrings, as the chapters record it) are trained once, for the first of them.
-The runs are short (4 000 steps, 3 000 updates of the full-size networks), but they go through every
-line of code a 300 000-step cell does: environment steps, rank-based and uniform replay, eq. 8-14,
-evaluations, checkpoints and resume.
+and every log (wall-clock times left out), ``config.json`` and the final weights of every network must be
+identical bit for bit. The runs are short (3 000 steps, 2 000 updates of the full-size networks), with a
+replay capacity of 1 000 so that the buffer is full from step 1 000 on: they overwrite old transitions and
+resume with a full buffer, as the 300 000-step cells did for all but their first 10 000 steps, and go
+through environment steps, rank-based and uniform replay, eq. 8-14, evaluations, checkpoints and resume.
 
 ``--negative-control`` checks the check: it trains the reference's code with one change in the last bits (the
 target noise's scale times 1.0000001, ``CONTROL``), and passes only if every comparison finds a difference
@@ -35,8 +38,8 @@ from pathlib import Path
 
 REFERENCE = "3efef97"
 ENV, ARMS, SEED = "LunarLanderContinuous-v3", ("dnper", "dnper-uniform"), 5
-SETTINGS = dict(env_id=ENV, seed=SEED, total_steps=4000, eval_every=1000, eval_episodes=2, checkpoint_every=2000)
-HALF = 2000
+BUDGET = dict(total_steps=3000, eval_every=1000, eval_episodes=2, checkpoint_every=1500, buffer_size=1000)
+HALF = 1500
 #: the negative control: the reference's code with the target noise's scale changed in its last bits, a change
 #: the check must catch (``--negative-control``)
 CONTROL = ("dnper_edu/algorithms.py", "cfg.target_noise if spec.target_noise",
@@ -47,16 +50,16 @@ from build_chapters import library_fingerprint  # noqa: E402
 
 SESSION = """
 import sys
-from dnper_edu.config import Config
-from dnper_edu.study.grid import VARIANTS
+grid, arm, steps, budgets = sys.argv[1:5]
+if steps == "all":  # the cells' own command: starts the cell, or resumes it from its checkpoint
+    from dnper_edu.cli import main
+    sys.exit(main(["compare", "--algos", arm, "--envs", {env!r}, "--seeds", "{seed}", "--budgets", budgets,
+                   "--out", grid, "--workers", "1", "--quiet"]))
+from dnper_edu.config import Config  # the first steps of the same cell, then a stop
+from dnper_edu.study.grid import load_budgets, plan
 from dnper_edu.training import Trainer
-out, arm, steps = sys.argv[1], sys.argv[2], sys.argv[3]
-algo, overrides = VARIANTS[arm]  # as dnper-edu compare makes the cell's config
-settings = {settings!r}
-if steps == "resume":
-    Trainer.resume(out).run()
-else:
-    Trainer(Config(algo=algo, **overrides, **settings), out).run(None if steps == "all" else int(steps))
+(cell,) = plan(grid, [arm], [{env!r}], [{seed}], load_budgets(budgets))
+Trainer(Config.from_dict(cell.config), cell.path).run(int(steps))
 """
 
 
@@ -78,12 +81,30 @@ def code_of(commit: str, work: Path) -> str:
     return library_fingerprint(tree / "dnper_edu")
 
 
-def session(tree: Path, out: Path, arm: str, steps: str) -> None:
+def versions(recorded: list[str]) -> list[str]:
+    """``REFERENCE``, the recorded commits, and every commit that changed ``dnper_edu/`` between ``REFERENCE``
+    and a recorded one."""
+    out = {REFERENCE, *recorded}
+    for commit in recorded:
+        log = subprocess.run(["git", "log", "--format=%h", f"{REFERENCE}..{commit}", "--", "dnper_edu"], cwd=ROOT,
+                             capture_output=True, text=True, check=True).stdout.split()
+        out.update(log)
+    short = {c: subprocess.run(["git", "rev-parse", "--short", c], cwd=ROOT, capture_output=True, text=True,
+                               check=True).stdout.strip() for c in out}
+    return sorted(set(short.values()))
+
+
+def session(tree: Path, grid: Path, arm: str, steps: str, budgets: Path) -> None:
     """One training session in its own process, importing the code of the checkout ``tree``."""
-    code = SESSION.format(settings=SETTINGS)
+    code = SESSION.format(env=ENV, seed=SEED)
     check = ("import dnper_edu, pathlib\n"
              "assert pathlib.Path(dnper_edu.__file__).resolve().is_relative_to(pathlib.Path.cwd()), dnper_edu.__file__")
-    subprocess.run([sys.executable, "-c", f"{check}\n{code}", str(out), arm, steps], cwd=tree, check=True)
+    subprocess.run([sys.executable, "-c", f"{check}\n{code}", str(grid), arm, steps, str(budgets)], cwd=tree,
+                   check=True, stdout=subprocess.DEVNULL)
+
+
+def cell(grid: Path, arm: str) -> Path:
+    return grid / ENV / arm / f"seed{SEED}"
 
 
 def fingerprint(run: Path) -> dict:
@@ -140,10 +161,14 @@ def main() -> int:
         commits = {}
     args.out = args.out or ROOT / "results/preregistered" / (
         "code_check_control.json" if args.negative_control else "code_check.json")
-    result: dict = {"reference": REFERENCE, "settings": SETTINGS, "half": HALF, "recorded": commits, "checks": []}
+    result: dict = {"reference": REFERENCE, "env": ENV, "seed": SEED, "budget": BUDGET, "half": HALF,
+                    "recorded": commits, "checks": []}
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
-        code = {c: code_of(c, work) for c in sorted({REFERENCE, *commits})}
+        budgets = work / "budgets.json"
+        budgets.write_text(json.dumps({ENV: BUDGET}))
+        result["versions"] = versions(sorted(commits))
+        code = {c: code_of(c, work) for c in result["versions"]}
         result["library_fingerprint"] = code
         first = {}
         for c in sorted(code, key=lambda c: c != REFERENCE):
@@ -171,17 +196,17 @@ def main() -> int:
         try:
             for arm in args.arms.split(","):
                 ref = work / f"{arm}-{REFERENCE}"
-                session(trees[REFERENCE], ref, arm, "all")
-                expected = fingerprint(ref)
+                session(trees[REFERENCE], ref, arm, "all", budgets)
+                expected = fingerprint(cell(ref, arm))
                 for commit in others:
                     plans = {"from scratch": [(commit, "all")],
-                             f"{REFERENCE} then {commit}": [(REFERENCE, str(HALF)), (commit, "resume")],
-                             f"{commit} then {REFERENCE}": [(commit, str(HALF)), (REFERENCE, "resume")]}
+                             f"{REFERENCE} then {commit}": [(REFERENCE, str(HALF)), (commit, "all")],
+                             f"{commit} then {REFERENCE}": [(commit, str(HALF)), (REFERENCE, "all")]}
                     for plan, sessions in plans.items():
                         out = work / f"{arm}-{commit}-{len(result['checks'])}"
                         for at, steps in sessions:
-                            session(trees[at], out, arm, steps)
-                        diff = first_difference(fingerprint(out), expected)
+                            session(trees[at], out, arm, steps, budgets)
+                        diff = first_difference(fingerprint(cell(out, arm)), expected)
                         result["checks"].append({"arm": arm, "commit": commit, "plan": plan, "identical": diff is None,
                                                  "first_difference": diff})
                         verdict = "identical" if diff is None else f"DIFFERS: {diff}"
