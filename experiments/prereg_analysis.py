@@ -146,7 +146,8 @@ def markdown(result: dict) -> str:
                      f"{m['dnper_higher_on']} / {m['uniform_higher_on']} ({m['ties']}) | "
                      f"{m['probability_of_improvement']:.2f} |")
     platforms = sorted(set(result["platforms"].values()))
-    sessions = ", ".join(f"`{c}` {k}" for c, k in sorted(result["sessions_by_commit"].items()))
+    sessions = ", ".join(f"`{c}` ({k} session{'s' if k != 1 else ''})"
+                         for c, k in sorted(result["sessions_by_commit"].items()))
     if result["left_out"]:
         lines += ["", "Left out: " + "; ".join(f"{cell} ({why})" for cell, why in result["left_out"].items()) + "."]
     lines += ["", f"Verdict of the pre-registered rule: **{primary['verdict_words']}**.", "",
@@ -184,10 +185,10 @@ def figure(grid: Path, result: dict, path: Path) -> None:
         pairs.plot([0, 1], [ours, theirs], "-o", color="C0" if ours > theirs else "C1", ms=4, lw=1)
     pairs.set_xticks([0, 1], list(ARMS))
     pairs.set_xlim(-0.3, 1.3)
-    pairs.set_ylabel("mean evaluation return over the run (line: colour of the higher arm)")
+    pairs.set_ylabel("mean evaluation return over the run")
     low, high = primary["ci95"]
-    pairs.set_title(f"paired by seed: difference {primary['mean_difference']:+.1f} [{low:+.1f}, {high:+.1f}]",
-                    fontsize=10)
+    pairs.set_title(f"paired by seed: difference {primary['mean_difference']:+.1f} [{low:+.1f}, {high:+.1f}]\n"
+                    "(each line has the colour of its higher arm)", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -111,6 +111,7 @@ def test_the_page_says_how_far_the_runs_are():
     page = (ROOT / "docs" / "reproduction.md").read_text()
     for env, (_, analysis) in PLANS.items():
         if not (RESULTS / analysis).exists():
-            assert re.search(rf"(?<!\d){finished(env)} of the 20 cells are in", page), env
+            said = re.findall(r"(?<!\d)(\d+) of (?:the|its) 20 cells are in", page)
+            assert said and set(said) == {str(finished(env))}, (env, said, finished(env))
         else:
             assert f"results/preregistered/{analysis[:-5]}.md" in page, f"{env}: the page does not show the result"
