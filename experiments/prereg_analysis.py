@@ -36,6 +36,7 @@ from dnper_edu.study.metrics import (
     paired_verdict,
     probability_of_improvement,
     t_interval,
+    verdict_rates,
 )
 
 ENV, ARMS, SEEDS = "LunarLanderContinuous-v3", ("dnper", "dnper-uniform"), range(5, 15)
@@ -44,6 +45,9 @@ WORDS = {HOLDS: "prioritisation pays off", DOES_NOT_HOLD: "prioritisation costs 
 
 
 ROOT = Path(__file__).resolve().parents[1]
+#: the true effects whose detection rates each plan states (``verdict_rates`` at the plan's SD); the analysis
+#: gives them again at the SD the differences really had
+PLANNED_EFFECTS = {"LunarLanderContinuous-v3": (-110.0, -55.0), "Pendulum-v1": (10.0, -10.0)}
 REPLAY = {"dnper": "rank", "dnper-uniform": "uniform"}
 
 
@@ -110,9 +114,16 @@ def analyse(grid: Path, env: str = ENV) -> dict:
             "probability_of_improvement": probability_of_improvement([ours[s] for s in seeds],
                                                                      [theirs[s] for s in seeds]),
         }
+        entry["sd_differences"] = float(d.std(ddof=1)) if d.size >= 2 else None
+        entry["half_width"] = (high - low) / 2
         if name.endswith("(primary)"):
             entry["verdict"] = paired_verdict(d)
             entry["verdict_words"] = WORDS[entry["verdict"]]
+            if entry["sd_differences"]:  # how often the rule would have seen the plan's effects, at this spread
+                entry["detection_at_this_sd"] = {
+                    f"{effect:+g}": verdict_rates(d.size, effect, None, sd=entry["sd_differences"])[
+                        HOLDS if effect > 0 else DOES_NOT_HOLD]
+                    for effect in PLANNED_EFFECTS.get(env, ())}
         result["measures"][name] = entry
     cells = [grid / env / arm / f"seed{s}" for arm in ARMS for s in SEEDS if (grid / env / arm / f"seed{s}").exists()]
     result["platforms"] = {f"{c.parent.name}/{c.name}": describe(run_platform(c)) for c in cells}
@@ -136,7 +147,8 @@ def markdown(result: dict) -> str:
                                      primary["differences"], strict=True):
         lines.append(f"| {seed} | {ours:.1f} | {theirs:.1f} | {signed(d)} |")
     lines += ["", "| measure (DNPER-DDPG minus uniform replay) | pairs | mean difference [95% t-interval] | "
-              "paired p | higher on: DNPER-DDPG / uniform (ties) | P(DNPER-DDPG > uniform) |",
+              "paired p | higher on: DNPER-DDPG / uniform (ties) | P(DNPER-DDPG > uniform), any run against any run "
+              "(unpaired) |",
               "|---|---|---|---|---|---|"]
     for name, m in result["measures"].items():
         p = "-" if m["p_two_sided"] is None else f"{m['p_two_sided']:.3f}"
@@ -182,13 +194,16 @@ def figure(grid: Path, result: dict, path: Path) -> None:
     curves.set_title(f"{result['env']}: every seed's evaluations (thin) and the mean (thick)", fontsize=10)
     curves.legend(loc="lower right", fontsize=8)
     for ours, theirs in zip(primary["dnper"], primary["dnper-uniform"], strict=True):
-        pairs.plot([0, 1], [ours, theirs], "-o", color="C0" if ours > theirs else "C1", ms=4, lw=1)
+        pairs.plot([0, 1], [ours, theirs], "-o", color="C2" if ours > theirs else "C3", ms=4, lw=1)
+    pairs.plot([], [], "-o", color="C2", ms=4, lw=1, label="dnper higher")
+    pairs.plot([], [], "-o", color="C3", ms=4, lw=1, label="uniform higher")
+    pairs.legend(loc="best", fontsize=8)
     pairs.set_xticks([0, 1], list(ARMS))
     pairs.set_xlim(-0.3, 1.3)
     pairs.set_ylabel("mean evaluation return over the run")
     low, high = primary["ci95"]
-    pairs.set_title(f"paired by seed: difference {primary['mean_difference']:+.1f} [{low:+.1f}, {high:+.1f}]\n"
-                    "(each line has the colour of its higher arm)", fontsize=10)
+    pairs.set_title(f"paired by seed: difference {primary['mean_difference']:+.1f} [{low:+.1f}, {high:+.1f}]",
+                    fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
