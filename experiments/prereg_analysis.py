@@ -27,7 +27,7 @@ import numpy as np
 
 from dnper_edu.envs import SOLVED_THRESHOLDS
 from dnper_edu.provenance import describe
-from dnper_edu.runs import read_platforms, read_run, run_platform
+from dnper_edu.runs import Run, read_platforms, read_run, run_platform
 from dnper_edu.study.metrics import (
     DOES_NOT_HOLD,
     HOLDS,
@@ -51,12 +51,11 @@ PLANNED_EFFECTS = {"LunarLanderContinuous-v3": (-110.0, -55.0), "Pendulum-v1": (
 REPLAY = {"dnper": "rank", "dnper-uniform": "uniform"}
 
 
-def problem(cell: Path, env: str, arm: str, seed: int) -> str | None:
-    """Why a cell cannot enter the analysis (not finished, not the plan's settings, an evaluation missing),
-    or ``None``."""
-    if not (cell / "summary.json").exists():
+def problem(run: Run | None, env: str, arm: str, seed: int) -> str | None:
+    """Why a cell (``None``: not finished) cannot enter the analysis (not the plan's settings, an evaluation
+    missing), or ``None``."""
+    if run is None:
         return "not finished"
-    run = read_run(cell)
     budget = json.loads((ROOT / "experiments" / "budgets.json").read_text())[env]
     c = run.config
     planned = {"algo": "dnper", "env_id": env, "seed": seed, "replay": REPLAY[arm],
@@ -71,25 +70,21 @@ def problem(cell: Path, env: str, arm: str, seed: int) -> str | None:
     return None
 
 
-def problems(grid: Path, env: str = ENV) -> dict[str, str]:
-    """Every cell of the plan that cannot enter the analysis, with why."""
-    out = {}
+def read_cells(grid: Path, env: str = ENV) -> tuple[dict[str, dict[int, Run]], dict[str, str]]:
+    """Every cell of the plan, read once: the runs that can enter the analysis, by arm and seed, and the
+    others with why they cannot."""
+    runs: dict[str, dict[int, Run]] = {arm: {} for arm in ARMS}
+    left_out = {}
     for arm in ARMS:
         for seed in SEEDS:
-            why = problem(grid / env / arm / f"seed{seed}", env, arm, seed)
+            cell = grid / env / arm / f"seed{seed}"
+            run = read_run(cell) if (cell / "summary.json").exists() else None
+            why = problem(run, env, arm, seed)
             if why:
-                out[f"{arm}/seed{seed}"] = why
-    return out
-
-
-def per_seed(grid: Path, arm: str, measure, env: str = ENV) -> dict[int, float]:
-    """The measure of every cell of ``arm`` that can enter the analysis, by seed."""
-    out = {}
-    for seed in SEEDS:
-        cell = grid / env / arm / f"seed{seed}"
-        if problem(cell, env, arm, seed) is None:
-            out[seed] = float(measure(read_run(cell)))
-    return out
+                left_out[f"{arm}/seed{seed}"] = why
+            else:
+                runs[arm][seed] = run
+    return runs, left_out
 
 
 def analyse(grid: Path, env: str = ENV) -> dict:
@@ -100,9 +95,10 @@ def analyse(grid: Path, env: str = ENV) -> dict:
         "final evaluation": lambda run: run.eval["mean_return"][-1],
         "mean of the last 3 evaluations": lambda run: np.mean(run.eval["mean_return"][-3:]),
     }
-    result: dict = {"grid": str(grid), "env": env, "left_out": problems(grid, env), "measures": {}}
+    runs, left_out = read_cells(grid, env)
+    result: dict = {"grid": str(grid), "env": env, "left_out": left_out, "measures": {}}
     for name, measure in measures.items():
-        ours, theirs = per_seed(grid, ARMS[0], measure, env), per_seed(grid, ARMS[1], measure, env)
+        ours, theirs = ({seed: float(measure(run)) for seed, run in runs[arm].items()} for arm in ARMS)
         seeds, d = paired_differences(ours, theirs)
         mean, low, high = t_interval(d)
         entry = {
@@ -221,7 +217,7 @@ def main() -> int:
     args = parser.parse_args()
     args.out = args.out or ROOT / "results" / "preregistered" / (
         "analysis.json" if args.env == ENV else f"analysis_{args.env}.json")
-    left_out = problems(args.grid, args.env)
+    _, left_out = read_cells(args.grid, args.env)
     for cell, why in left_out.items():
         print(f"left out: {args.env}/{cell}: {why}", file=sys.stderr)
     if left_out and not args.cells_missing_ok:
