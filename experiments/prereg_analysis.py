@@ -87,6 +87,14 @@ def read_cells(grid: Path, env: str = ENV) -> tuple[dict[str, dict[int, Run]], d
     return runs, left_out
 
 
+def lowest_evaluation(runs: dict[int, Run]) -> dict:
+    """An arm's lowest single evaluation (descriptive: one diverged evaluation moves a run's mean over the run
+    by a thirtieth of its size, and the figure draws it below its axis)."""
+    seed, i = min(((seed, int(np.argmin(run.eval["mean_return"]))) for seed, run in runs.items()),
+                  key=lambda si: runs[si[0]].eval["mean_return"][si[1]])
+    return {"seed": seed, "step": int(runs[seed].eval["step"][i]), "return": float(runs[seed].eval["mean_return"][i])}
+
+
 def analyse(grid: Path, env: str = ENV) -> dict:
     from scipy import stats
 
@@ -121,6 +129,7 @@ def analyse(grid: Path, env: str = ENV) -> dict:
                         HOLDS if effect > 0 else DOES_NOT_HOLD]
                     for effect in PLANNED_EFFECTS.get(env, ())}
         result["measures"][name] = entry
+    result["lowest_evaluation"] = {arm: lowest_evaluation(runs[arm]) for arm in ARMS if runs[arm]}
     cells = [grid / env / arm / f"seed{s}" for arm in ARMS for s in SEEDS if (grid / env / arm / f"seed{s}").exists()]
     result["platforms"] = {f"{c.parent.name}/{c.name}": describe(run_platform(c)) for c in cells}
     commits: dict[str, int] = {}
@@ -175,20 +184,33 @@ def figure(grid: Path, result: dict, path: Path) -> None:
 
     primary = result["measures"]["mean evaluation return (primary)"]
     fig, (curves, pairs) = plt.subplots(1, 2, figsize=(11, 4.2), gridspec_kw={"width_ratios": [2, 1]})
+    evals = {arm: [read_run(grid / result["env"] / arm / f"seed{s}").eval for s in primary["seeds"]] for arm in ARMS}
     for arm, color in zip(ARMS, ("C0", "C1"), strict=True):
-        runs = [read_run(grid / result["env"] / arm / f"seed{s}").eval for s in primary["seeds"]]
+        runs = evals[arm]
         for run in runs:
             curves.plot(run["step"], run["mean_return"], color=color, lw=0.6, alpha=0.35)
         steps = runs[0]["step"]
         curves.plot(steps, np.mean([r["mean_return"] for r in runs], axis=0), color=color, lw=2.2,
                     label=f"{arm}: mean of {len(runs)} seeds")
+    # an evaluation more than the whole range below the others (a lander that spins: LunarLander's shaping term
+    # does not wrap its angle) would squash every curve into a line: it is drawn on the axis and labelled
+    values = np.concatenate([run["mean_return"] for runs in evals.values() for run in runs])
+    low_q = float(np.quantile(values, 0.01))
+    bottom = low_q - (values.max() - low_q)
+    if values.min() < bottom:
+        curves.set_ylim(bottom=bottom)
+        for arm, low in result["lowest_evaluation"].items():
+            if low["return"] < bottom:
+                curves.annotate(f"{arm} seed {low['seed']}, step {low['step']}: {low['return']:.1f} (below the axis)",
+                                (low["step"], bottom), xytext=(-8, 14), textcoords="offset points", ha="right",
+                                fontsize=8, arrowprops={"arrowstyle": "->", "lw": 0.8})
     threshold = SOLVED_THRESHOLDS.get(result["env"])
     if threshold is not None:
         curves.axhline(threshold, color="gray", ls=":", lw=1, label=f"threshold {threshold:g}")
     curves.set_xlabel("environment step")
     curves.set_ylabel("evaluation return (10 episodes)")
     curves.set_title(f"{result['env']}: every seed's evaluations (thin) and the mean (thick)", fontsize=10)
-    curves.legend(loc="lower right", fontsize=8)
+    curves.legend(loc="upper left" if values.min() < bottom else "lower right", fontsize=8)  # (clear of the label)
     for ours, theirs in zip(primary["dnper"], primary["dnper-uniform"], strict=True):
         pairs.plot([0, 1], [ours, theirs], "-o", color="C2" if ours > theirs else "C3", ms=4, lw=1)
     pairs.plot([], [], "-o", color="C2", ms=4, lw=1, label="dnper higher")
