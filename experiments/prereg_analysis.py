@@ -45,9 +45,11 @@ WORDS = {HOLDS: "prioritisation pays off", DOES_NOT_HOLD: "prioritisation costs 
 
 
 ROOT = Path(__file__).resolve().parents[1]
-#: the true effects whose detection rates each plan states (``verdict_rates`` at the plan's SD); the analysis
-#: gives them again at the SD the differences really had
-PLANNED_EFFECTS = {"LunarLanderContinuous-v3": (-110.0, -55.0), "Pendulum-v1": (10.0, -10.0)}
+#: what each plan assumed (experiments/preregistration*.md): the SD of the ten differences (seeds 0-4's), and the
+#: rule's detection rate of each true effect it names at that SD (``verdict_rates``); the analysis gives the
+#: rates again at the SD the differences really had
+PLANS = {"LunarLanderContinuous-v3": {"sd_differences": 76.0, "detection": {"-110": 0.98, "-55": 0.53}},
+         "Pendulum-v1": {"sd_differences": 14.1, "detection": {"+10": 0.51, "-10": 0.51}}}
 REPLAY = {"dnper": "rank", "dnper-uniform": "uniform"}
 
 
@@ -125,9 +127,11 @@ def analyse(grid: Path, env: str = ENV) -> dict:
             entry["verdict_words"] = WORDS[entry["verdict"]]
             if entry["sd_differences"]:  # how often the rule would have seen the plan's effects, at this spread
                 entry["detection_at_this_sd"] = {
-                    f"{effect:+g}": verdict_rates(d.size, effect, None, sd=entry["sd_differences"])[
-                        HOLDS if effect > 0 else DOES_NOT_HOLD]
-                    for effect in PLANNED_EFFECTS.get(env, ())}
+                    effect: verdict_rates(d.size, float(effect), None, sd=entry["sd_differences"])[
+                        HOLDS if float(effect) > 0 else DOES_NOT_HOLD]
+                    for effect in PLANS.get(env, {}).get("detection", {})}
+            if env in PLANS:
+                entry["plan"] = PLANS[env]
         result["measures"][name] = entry
     result["lowest_evaluation"] = {arm: lowest_evaluation(runs[arm]) for arm in ARMS if runs[arm]}
     cells = [grid / env / arm / f"seed{s}" for arm in ARMS for s in SEEDS if (grid / env / arm / f"seed{s}").exists()]
