@@ -202,10 +202,11 @@ def figure(grid: Path, result: dict, path: Path) -> None:
     low_q = float(np.quantile(values, 0.01))
     bottom = low_q - (values.max() - low_q)
     if values.min() < bottom:
-        curves.set_ylim(bottom=bottom)
+        curves.set_ylim(bottom, values.max() + 0.05 * (values.max() - bottom))
         for arm, low in result["lowest_evaluation"].items():
             if low["return"] < bottom:
-                curves.annotate(f"{arm} seed {low['seed']}, step {low['step']}: {low['return']:.1f} (below the axis)",
+                curves.annotate(f"{arm} seed {low['seed']}, step {low['step']}: {low['return']:.1f}, below the axis\n"
+                                f"(the dip of the {arm} mean there is this one evaluation)",
                                 (low["step"], bottom), xytext=(-8, 14), textcoords="offset points", ha="right",
                                 fontsize=8, arrowprops={"arrowstyle": "->", "lw": 0.8})
     threshold = SOLVED_THRESHOLDS.get(result["env"])
@@ -215,13 +216,24 @@ def figure(grid: Path, result: dict, path: Path) -> None:
     curves.set_ylabel("evaluation return (10 episodes)")
     curves.set_title(f"{result['env']}: every seed's evaluations (thin) and the mean (thick)", fontsize=10)
     curves.legend(loc="upper left" if values.min() < bottom else "lower right", fontsize=8)  # (clear of the label)
-    for ours, theirs in zip(primary["dnper"], primary["dnper-uniform"], strict=True):
-        pairs.plot([0, 1], [ours, theirs], "-o", color="C2" if ours > theirs else "C3", ms=4, lw=1)
-    pairs.plot([], [], "-o", color="C2", ms=4, lw=1, label="dnper higher")
-    pairs.plot([], [], "-o", color="C3", ms=4, lw=1, label="uniform higher")
+    # each pair in the colour of the arm that is higher (the curves' colours), dnper's dashed too (not colour
+    # alone); the seeds the eye looks for are named: the largest difference, and those where the arm higher on
+    # fewer seeds is higher (none when both are higher equally often)
+    d = np.array(primary["differences"])
+    fewer = (d > 0) if (d > 0).sum() < (d < 0).sum() else (d < 0) if (d < 0).sum() < (d > 0).sum() else d != d
+    named = {int(np.argmax(np.abs(d)))} | {int(i) for i in np.flatnonzero(fewer)}
+    for i, (seed, ours, theirs) in enumerate(zip(primary["seeds"], primary["dnper"], primary["dnper-uniform"],
+                                                 strict=True)):
+        pairs.plot([0, 1], [ours, theirs], "--o" if ours > theirs else "-o", color="C0" if ours > theirs else "C1",
+                   ms=4, lw=1)
+        if i in named:
+            pairs.annotate(f"seed {seed}", (0, ours), xytext=(-6, 0), textcoords="offset points", ha="right",
+                           va="center", fontsize=7)
+    pairs.plot([], [], "--o", color="C0", ms=4, lw=1, label="dnper higher")
+    pairs.plot([], [], "-o", color="C1", ms=4, lw=1, label="uniform higher")
     pairs.legend(loc="best", fontsize=8)
     pairs.set_xticks([0, 1], list(ARMS))
-    pairs.set_xlim(-0.3, 1.3)
+    pairs.set_xlim(-0.45, 1.3)
     pairs.set_ylabel("mean evaluation return over the run")
     low, high = primary["ci95"]
     pairs.set_title(f"paired by seed: difference {primary['mean_difference']:+.1f} [{low:+.1f}, {high:+.1f}]",
