@@ -226,13 +226,17 @@ def test_verify_cell_on_another_platform_checks_the_final_return(tmp_path, capsy
         Trainer(verify_config(seed), grid / f"seed{seed}").run()
     cell = grid / "seed1"
     platform = json.loads((cell / "platform.json").read_text())
-    for session in platform["sessions"]:  # as if made on another machine
-        session.update(cpu="Intel(R) Xeon(R) Platinum 8481C", cpu_capability="AVX512")
+    # as if made on another machine: a CPU and a kernel choice that differ from this machine's, whatever it is
+    here = platform["sessions"][-1]
+    other_cpu = "Intel(R) Xeon(R) Platinum 8481C" if here["cpu"] != "Intel(R) Xeon(R) Platinum 8481C" else "AMD EPYC"
+    other_capability = "AVX512" if here["cpu_capability"] != "AVX512" else "AVX2"
+    for session in platform["sessions"]:
+        session.update(cpu=other_cpu, cpu_capability=other_capability)
     (cell / "platform.json").write_text(json.dumps(platform))
     assert verify_cell.main(str(cell)) == 0  # the rerun is a run like the committed four
     out = capsys.readouterr().out
-    assert "another platform (cpu: Intel(R) Xeon(R) Platinum 8481C -> " in out
-    assert "cpu_capability: AVX512 -> " in out and "holds" in out
+    assert f"another platform (cpu: {other_cpu} -> " in out
+    assert f"cpu_capability: {other_capability} -> " in out and "holds" in out
 
     (cell / "platform.json").unlink()  # a cell made before platforms were recorded
     assert verify_cell.main(str(cell)) == 0
