@@ -6,7 +6,8 @@ It also writes the page's table and figure next to the JSON (``analysis.md`` and
 docs/reproduction.md).
 
 Reads the finished cells of ``dnper`` and ``dnper-uniform`` on LunarLanderContinuous-v3 (or ``--env``: Pendulum-v1
-is ``experiments/preregistration_pendulum.md``), seeds 5-14, and
+is ``experiments/preregistration_pendulum.md``, MountainCarContinuous-v0
+``experiments/preregistration_mountaincar.md``), seeds 5-14, and
 prints the primary result (the mean evaluation return over the whole run, paired by seed: the mean
 difference, its 95% t-interval, the two-sided paired t-test and the verdict of the pre-registered rule),
 then the secondary numbers, which the decision does not use.
@@ -49,7 +50,11 @@ ROOT = Path(__file__).resolve().parents[1]
 #: rule's detection rate of each true effect it names at that SD (``verdict_rates``); the analysis gives the
 #: rates again at the SD the differences really had
 PLANS = {"LunarLanderContinuous-v3": {"sd_differences": 76.0, "detection": {"-110": 0.98, "-55": 0.53}},
-         "Pendulum-v1": {"sd_differences": 14.1, "detection": {"+10": 0.51, "-10": 0.51}}}
+         "Pendulum-v1": {"sd_differences": 14.1, "detection": {"+10": 0.51, "-10": 0.51}},
+         # MountainCar's differences are not normal (a run solves or does nothing): its plan's rates come from a
+         # model of runs (experiments/prereg_power_mountaincar.py), not from normal differences at an SD
+         "MountainCarContinuous-v0": {"sd_differences": 82.0, "detection": {},
+                                      "model": "experiments/prereg_power_mountaincar.py"}}
 REPLAY = {"dnper": "rank", "dnper-uniform": "uniform"}
 
 
@@ -62,6 +67,8 @@ def problem(run: Run | None, env: str, arm: str, seed: int) -> str | None:
     c = run.config
     planned = {"algo": "dnper", "env_id": env, "seed": seed, "replay": REPLAY[arm],
                "total_steps": budget["total_steps"], "eval_every": budget["eval_every"]}
+    if "noise_sigma" in budget:
+        planned["noise_sigma"] = budget["noise_sigma"]
     for key, value in planned.items():
         if getattr(c, key) != value:
             return f"{key} is {getattr(c, key)!r}, the plan's is {value!r}"
@@ -134,6 +141,9 @@ def analyse(grid: Path, env: str = ENV) -> dict:
                 entry["plan"] = PLANS[env]
         result["measures"][name] = entry
     result["lowest_evaluation"] = {arm: lowest_evaluation(runs[arm]) for arm in ARMS if runs[arm]}
+    threshold = SOLVED_THRESHOLDS.get(env)  # descriptive: the runs whose final evaluation reaches it
+    result["solved_at_end"] = {arm: int(sum(run.eval["mean_return"][-1] >= threshold for run in runs[arm].values()))
+                               for arm in ARMS} if threshold is not None else None
     cells = [grid / env / arm / f"seed{s}" for arm in ARMS for s in SEEDS if (grid / env / arm / f"seed{s}").exists()]
     result["platforms"] = {f"{c.parent.name}/{c.name}": describe(run_platform(c)) for c in cells}
     commits: dict[str, int] = {}
@@ -171,6 +181,11 @@ def markdown(result: dict) -> str:
                          for c, k in sorted(result["sessions_by_commit"].items()))
     if result["left_out"]:
         lines += ["", "Left out: " + "; ".join(f"{cell} ({why})" for cell, why in result["left_out"].items()) + "."]
+    if result.get("solved_at_end"):
+        solved = result["solved_at_end"]
+        lines += ["", f"Final evaluation at or above the threshold ({SOLVED_THRESHOLDS[result['env']]:g}): DNPER-DDPG "
+                      f"{solved['dnper']} of {len(primary['seeds'])} runs, uniform replay {solved['dnper-uniform']} of "
+                      f"{len(primary['seeds'])} (descriptive)."]
     lines += ["", f"Verdict of the pre-registered rule: **{primary['verdict_words']}**.", "",
               f"Platform of every cell: {'; '.join(platforms)}. Sessions recorded in the cells' `platform.json`, by "
               f"the commit their process recorded when it started (a resumed session is recorded when its "

@@ -30,7 +30,8 @@ def sessions() -> list[tuple[str, dict]]:
 
 
 PLANS = {"LunarLanderContinuous-v3": ("preregistration.md", "analysis.json"),
-         "Pendulum-v1": ("preregistration_pendulum.md", "analysis_Pendulum-v1.json")}
+         "Pendulum-v1": ("preregistration_pendulum.md", "analysis_Pendulum-v1.json"),
+         "MountainCarContinuous-v0": ("preregistration_mountaincar.md", "analysis_MountainCarContinuous-v0.json")}
 
 
 @pytest.mark.parametrize("env", PLANS)
