@@ -54,7 +54,10 @@ PLANS = {"LunarLanderContinuous-v3": {"sd_differences": 76.0, "detection": {"-11
          # MountainCar's differences are not normal (a run solves or does nothing): its plan's rates come from a
          # model of runs (experiments/prereg_power_mountaincar.py), not from normal differences at an SD
          "MountainCarContinuous-v0": {"sd_differences": 82.0, "detection": {},
-                                      "model": "experiments/prereg_power_mountaincar.py"}}
+                                      "model": "experiments/prereg_power_mountaincar.py",
+                                      "model_costs_return": {"prioritisation fails 30%, uniform 10%": 0.162,
+                                                             "prioritisation fails 50%, uniform 10%": 0.503,
+                                                             "no failures, solved prioritised runs 3 lower": 0.704}}}
 REPLAY = {"dnper": "rank", "dnper-uniform": "uniform"}
 
 
@@ -237,13 +240,23 @@ def figure(grid: Path, result: dict, path: Path) -> None:
     d = np.array(primary["differences"])
     fewer = (d > 0) if (d > 0).sum() < (d < 0).sum() else (d < 0) if (d < 0).sum() < (d > 0).sum() else d != d
     named = {int(np.argmax(np.abs(d)))} | {int(i) for i in np.flatnonzero(fewer)}
-    for i, (seed, ours, theirs) in enumerate(zip(primary["seeds"], primary["dnper"], primary["dnper-uniform"],
-                                                 strict=True)):
+    for ours, theirs in zip(primary["dnper"], primary["dnper-uniform"], strict=True):
         pairs.plot([0, 1], [ours, theirs], "--o" if ours > theirs else "-o", color="C0" if ours > theirs else "C1",
                    ms=4, lw=1)
-        if i in named:
-            pairs.annotate(f"seed {seed}", (0, ours), xytext=(-6, 0), textcoords="offset points", ha="right",
-                           va="center", fontsize=7)
+    # named seeds whose dnper points nearly coincide share one label (two labels would print over each other)
+    ys = np.array(primary["dnper"])
+    close = 0.04 * (ys.max() - ys.min() or 1.0)
+    groups: list[list[int]] = []
+    for i in sorted(named, key=lambda i: ys[i]):
+        if groups and ys[i] - ys[groups[-1][-1]] < close:
+            groups[-1].append(i)
+        else:
+            groups.append([i])
+    for group in groups:
+        seeds = sorted(primary["seeds"][i] for i in group)
+        text = f"seed {seeds[0]}" if len(seeds) == 1 else "seeds " + ", ".join(map(str, seeds))
+        pairs.annotate(text, (0, float(np.mean(ys[group]))), xytext=(-6, 0), textcoords="offset points", ha="right",
+                       va="center", fontsize=7)
     pairs.plot([], [], "--o", color="C0", ms=4, lw=1, label="dnper higher")
     pairs.plot([], [], "-o", color="C1", ms=4, lw=1, label="uniform higher")
     pairs.legend(loc="best", fontsize=8)
