@@ -235,11 +235,12 @@ def figure(grid: Path, result: dict, path: Path) -> None:
     curves.set_title(f"{result['env']}: every seed's evaluations (thin) and the mean (thick)", fontsize=10)
     curves.legend(loc="upper left" if values.min() < bottom else "lower right", fontsize=8)  # (clear of the label)
     # each pair in the colour of the arm that is higher (the curves' colours), dnper's dashed too (not colour
-    # alone); the seeds the eye looks for are named: the largest difference, and those where the arm higher on
-    # fewer seeds is higher (none when both are higher equally often)
+    # alone); the seeds the eye looks for are named: the largest difference (and any within 10% of it), and those
+    # where the arm higher on fewer seeds is higher (none when both are higher equally often)
     d = np.array(primary["differences"])
     fewer = (d > 0) if (d > 0).sum() < (d < 0).sum() else (d < 0) if (d < 0).sum() < (d > 0).sum() else d != d
-    named = {int(np.argmax(np.abs(d)))} | {int(i) for i in np.flatnonzero(fewer)}
+    largest = np.flatnonzero(np.abs(d) >= 0.9 * np.abs(d).max())
+    named = {int(i) for i in largest} | {int(i) for i in np.flatnonzero(fewer)}
     for ours, theirs in zip(primary["dnper"], primary["dnper-uniform"], strict=True):
         pairs.plot([0, 1], [ours, theirs], "--o" if ours > theirs else "-o", color="C0" if ours > theirs else "C1",
                    ms=4, lw=1)
@@ -261,7 +262,7 @@ def figure(grid: Path, result: dict, path: Path) -> None:
     pairs.plot([], [], "-o", color="C1", ms=4, lw=1, label="uniform higher")
     pairs.legend(loc="best", fontsize=8)
     pairs.set_xticks([0, 1], list(ARMS))
-    pairs.set_xlim(-0.45, 1.3)
+    pairs.set_xlim(-0.8 if any(len(g) > 2 for g in groups) else -0.45, 1.3)  # (room for a three-seed label)
     pairs.set_ylabel("mean evaluation return over the run")
     low, high = primary["ci95"]
     pairs.set_title(f"paired by seed: difference {primary['mean_difference']:+.1f} [{low:+.1f}, {high:+.1f}]",
