@@ -51,13 +51,14 @@ ROOT = Path(__file__).resolve().parents[1]
 #: rates again at the SD the differences really had
 PLANS = {"LunarLanderContinuous-v3": {"sd_differences": 76.0, "detection": {"-110": 0.98, "-55": 0.53}},
          "Pendulum-v1": {"sd_differences": 14.1, "detection": {"+10": 0.51, "-10": 0.51}},
-         # MountainCar's differences are not normal (a run solves or does nothing): its plan's rates come from a
+         # MountainCar's differences are not normal (a run solves or fails): its plan's rates come from a
          # model of runs (experiments/prereg_power_mountaincar.py), not from normal differences at an SD
          "MountainCarContinuous-v0": {"sd_differences": 82.0, "detection": {},
                                       "model": "experiments/prereg_power_mountaincar.py",
                                       "model_costs_return": {"prioritisation fails 30%, uniform 10%": 0.162,
                                                              "prioritisation fails 50%, uniform 10%": 0.503,
-                                                             "no failures, solved prioritised runs 3 lower": 0.704}}}
+                                                             "neither fails, prioritisation 3 lower when solved":
+                                                                 0.704}}}
 REPLAY = {"dnper": "rank", "dnper-uniform": "uniform"}
 
 

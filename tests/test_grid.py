@@ -318,6 +318,21 @@ def test_the_paired_rule_errs_as_documented():
     assert paired_verdict([1.0]) == CANNOT_TELL  # one seed tells nothing
 
 
+def test_the_simulated_rule_is_the_rule():
+    """verdict_shares (every simulation of the rule calls it) says, row by row, what paired_verdict says."""
+    from dnper_edu.study.metrics import paired_verdict, verdict_shares
+
+    rng = np.random.default_rng(2)
+    for claimed in (None, 1.0):
+        d = rng.normal(0.5, 1.0, size=(300, 5))
+        said = [paired_verdict(list(row), claimed=claimed) for row in d]
+        shares = verdict_shares(d, claimed)
+        for verdict in (HOLDS, DOES_NOT_HOLD, CANNOT_TELL):
+            assert shares[verdict] == said.count(verdict) / len(said), (claimed, verdict)
+    with pytest.raises(AssertionError, match="trials, seeds"):
+        verdict_shares(np.zeros(5))
+
+
 def test_probability_of_improvement_by_hand():
     from dnper_edu.study.metrics import probability_of_improvement
 

@@ -121,13 +121,12 @@ def test_the_page_says_how_far_the_runs_are():
 def test_the_mountaincar_plans_rates_are_its_models():
     """The rates the analysis quotes for the MountainCar plan are the ones its model gives (the plan's file
     quotes them too), and the model can tell a wrong answer: with no difference it rarely says "costs"."""
+    from dnper_edu.study.metrics import DOES_NOT_HOLD
+
     power = script("prereg_power_mountaincar")
     quoted = script("prereg_analysis").PLANS["MountainCarContinuous-v0"]["model_costs_return"]
-    names = {"prioritisation fails 30%, uniform 10%": "prioritisation fails 30%, uniform 10%",
-             "prioritisation fails 50%, uniform 10%": "prioritisation fails 50%, uniform 10%",
-             "no failures, solved prioritised runs 3 lower": "neither fails, prioritisation 3 lower when solved"}
     for name, rate in quoted.items():
-        assert abs(power.rates(*power.SCENARIOS[names[name]])["costs return"] - rate) < 0.001, name
-    assert power.rates(0.1, 0.1)["costs return"] < 0.03
+        assert abs(power.rates(*power.SCENARIOS[name])[DOES_NOT_HOLD] - rate) < 0.001, name
+    assert power.rates(0.1, 0.1)[DOES_NOT_HOLD] < 0.03
     plan = (ROOT / "experiments" / "preregistration_mountaincar.md").read_text()
     assert all(f"{100 * rate:.1f}%" in plan for rate in quoted.values())

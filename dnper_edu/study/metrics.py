@@ -310,10 +310,19 @@ def verdict_rates(n: int, effect: float, claimed: float | None, sd: float = 1.0,
     """How often `paired_verdict` says each verdict for ``n`` seeds whose improvements are normal with mean
     ``effect`` and standard deviation ``sd``: its error rates, by simulation."""
     rng = np.random.default_rng(seed)
+    return verdict_shares(rng.normal(effect, sd, size=(trials, n)), claimed)
+
+
+def verdict_shares(differences: np.ndarray, claimed: float | None = None, level: float = 0.95) -> dict[str, float]:
+    """`paired_verdict` applied to every row of ``differences`` (trials x seeds) at once: the share of rows
+    given each verdict. Simulations of the rule (`verdict_rates`, and models of runs that are not normal)
+    call this, so that what they simulate is the rule itself."""
     from scipy import stats
 
-    d = rng.normal(effect, sd, size=(trials, n))
-    mean, half = d.mean(axis=1), stats.t.ppf(0.975, n - 1) * d.std(axis=1, ddof=1) / math.sqrt(n)
+    d = np.asarray(differences, dtype=float)
+    assert d.ndim == 2 and d.shape[1] >= 2, f"differences must be (trials, seeds >= 2), got {d.shape}"
+    n = d.shape[1]
+    mean, half = d.mean(axis=1), stats.t.ppf(0.5 + level / 2, n - 1) * d.std(axis=1, ddof=1) / math.sqrt(n)
     holds = mean - half > 0
     refuted = ~holds & (mean + half < (0.0 if claimed is None else claimed))
     return {HOLDS: float(holds.mean()), DOES_NOT_HOLD: float(refuted.mean()),
